@@ -1,0 +1,81 @@
+"""Contextual-bandit learners as pure (init, select, update) functions, by name."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
+from mjx_bite.bandits.egreedy import EGreedyState, make_egreedy
+from mjx_bite.bandits.linucb import LinUCBState, make_linucb
+from mjx_bite.bandits.prior import prior_from_data
+
+# name -> (factory, hyperparameters the algorithm uses)
+ALGORITHMS: dict[str, tuple[Callable[..., Bandit], tuple[str, ...]]] = {
+    "linucb": (make_linucb, ("alpha", "reg")),
+    "egreedy": (make_egreedy, ("reg", "epsilon")),
+}
+
+
+def make(name: str, num_arms: int = 6, dim: int = 128, **options) -> Bandit:
+    """Makes a registered learner.
+
+    Args:
+      name: one of ALGORITHMS ("linucb", "egreedy").
+      num_arms: K >= 1.
+      dim: raw context width d >= 1 (the bias feature is added by the learner).
+      **options: static options of the factory (bias, refactor, importance_weighted).
+
+    Returns:
+      A Bandit.
+    """
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; choose from {sorted(ALGORITHMS)}")
+    if not (isinstance(num_arms, int | np.integer) and num_arms >= 1):
+        raise ValueError(f"num_arms must be a positive integer, got {num_arms!r}")
+    if not (isinstance(dim, int | np.integer) and dim >= 1):
+        raise ValueError(f"dim (feature width d) must be a positive integer, got {dim!r}")
+    return ALGORITHMS[name][0](int(num_arms), int(dim), **options)
+
+
+def uses(name: str) -> tuple[str, ...]:
+    """The Hyper fields that algorithm `name` reads."""
+    return ALGORITHMS[name][1]
+
+
+def validate_hyper(alpha=0.0, reg=1.0, epsilon=0.0) -> None:
+    """Raises ValueError naming the first out-of-range hyperparameter.
+
+    Args:
+      alpha: scalar or array, must be finite and >= 0.
+      reg: scalar or array, must be finite and > 0.
+      epsilon: scalar or array, must lie in [0, 1].
+    """
+    checks = (
+        ("alpha", alpha, lambda v: np.isfinite(v) & (v >= 0), ">= 0"),
+        ("reg", reg, lambda v: np.isfinite(v) & (v > 0), "> 0"),
+        ("epsilon", epsilon, lambda v: (v >= 0) & (v <= 1), "in [0, 1]"),
+    )
+    for name, value, ok, rule in checks:
+        v = np.asarray(value, np.float64)
+        if not np.all(ok(v)):
+            bad = v[~ok(v)] if v.ndim else v
+            raise ValueError(f"{name} must be {rule}; got {np.ravel(bad)[:5].tolist()}")
+
+
+__all__ = [
+    "ALGORITHMS",
+    "Bandit",
+    "EGreedyState",
+    "Hyper",
+    "LinUCBState",
+    "Prior",
+    "augment",
+    "make",
+    "make_egreedy",
+    "make_linucb",
+    "prior_from_data",
+    "uses",
+    "validate_hyper",
+]

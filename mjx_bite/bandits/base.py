@@ -1,0 +1,77 @@
+"""Types shared by every learner: hyperparameters, warm-start prior, the Bandit tuple."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+ArrayLike = jax.Array | float
+
+
+class Hyper(NamedTuple):
+    """Hyperparameters of every learner; fields may be traced arrays (swept by vmap).
+
+    An algorithm ignores the fields it does not use (alpha for egreedy, epsilon for
+    linucb).
+    """
+
+    alpha: ArrayLike = 0.05  # [] LinUCB confidence-width multiplier, >= 0
+    reg: ArrayLike = 1.0  # [] ridge regulariser lambda, > 0
+    epsilon: ArrayLike = 0.0  # [] exploration probability of egreedy, in [0, 1]
+
+
+class Prior(NamedTuple):
+    """Sufficient statistics of earlier data, weighted by 1/propensity.
+
+    The learner starts from A_a = reg * I + xx[a] and b_a = xc[a]. d' = d + 1 when
+    the learner prepends the bias feature.
+    """
+
+    xx: jax.Array  # [K, d', d'] float32, sum over earlier rows of x x^T / p
+    xc: jax.Array  # [K, d'] float32, sum over earlier rows of c x / p
+
+
+class Bandit(NamedTuple):
+    """A learner as pure functions over its state (optax-style).
+
+    Attributes:
+      name: registry name.
+      num_arms: K.
+      dim: raw context width d (the bias feature, if any, is added internally).
+      init: (hyper, prior=None) -> state.
+      select: (key, state, x [d], hyper) -> (action [] int32, prob [] float32), where
+        prob is the probability with which the learner picked that action.
+      update: (state, x [d], action [], loss [], prob [], hyper) -> state.
+      refresh: (state, hyper) -> state. Re-derives numerically drifting quantities;
+        the runner calls it every `refresh_every` rounds. It never changes the
+        learner's statistics, only how accurately they are represented.
+      theta: (state) -> [K, d'] current ridge estimates (for inspection and tests).
+    """
+
+    name: str
+    num_arms: int
+    dim: int
+    init: Callable[..., Any]
+    select: Callable[..., tuple[jax.Array, jax.Array]]
+    update: Callable[..., Any]
+    refresh: Callable[..., Any]
+    theta: Callable[..., jax.Array]
+
+
+def augment(x: jax.Array, bias: bool) -> jax.Array:
+    """Prepends the constant-1 bias feature when `bias` is set.
+
+    Args:
+      x: [d] raw context.
+      bias: static flag.
+
+    Returns:
+      [d + bias] float32 context as the linear model sees it.
+    """
+    x = jnp.asarray(x, jnp.float32)
+    if not bias:
+        return x
+    return jnp.concatenate([jnp.ones((1,), jnp.float32), x])

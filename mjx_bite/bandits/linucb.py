@@ -1,0 +1,107 @@
+"""Disjoint LinUCB in loss form: argmin_a theta_a.x - alpha * sqrt(x^T A_a^-1 x).
+
+References:
+  Li, Chu, Langford, Schapire. "A Contextual-Bandit Approach to Personalized News
+  Article Recommendation", WWW 2010.
+  Gordon et al. "Adaptive Robot-Assisted Feeding: An Online Learning Framework for
+  Acquiring Previously-Unseen Food Items", IROS 2020 (loss form, warm start).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from mjx_bite.bandits import ridge
+from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
+
+
+class LinUCBState(NamedTuple):
+    """State of one LinUCB learner (d' = d + 1 with the bias feature)."""
+
+    a_inv: jax.Array  # [K, d', d'] float32 per-arm inverse design matrix
+    b: jax.Array  # [K, d'] float32 per-arm sum of c x (plus the prior's)
+    gram: jax.Array | None  # [K, d', d'] float32 A itself, only with refactor=True
+    count: jax.Array  # [K] int32 pulls per arm
+
+
+def make_linucb(
+    num_arms: int, dim: int, *, bias: bool = True, refactor: bool = False
+) -> Bandit:
+    """Makes a LinUCB learner.
+
+    The estimate theta_a = A_a^-1 b_a is never stored: with u_a = A_a^-1 x, the
+    score is b_a.u_a - alpha * sqrt(x.u_a) (A^-1 is symmetric), so a step reads the
+    K inverses once, and there is no separate theta to drift. `update` recomputes
+    the same product A^-1 x, which XLA merges with the one in `select` when both
+    run in one program (the runner's scan body).
+
+    Args:
+      num_arms: K.
+      dim: raw context width d.
+      bias: prepend a constant-1 feature (as in the published system).
+      refactor: also store A and re-factorise A^-1 from it at each refresh.
+
+    Returns:
+      A Bandit.
+    """
+    width = dim + int(bias)
+
+    def init(hp: Hyper, prior: Prior | None = None) -> LinUCBState:
+        a_inv, b, gram = ridge.initial_statistics(num_arms, width, hp.reg, prior)
+        return LinUCBState(
+            a_inv=a_inv,
+            b=b,
+            gram=gram if refactor else None,
+            count=jnp.zeros((num_arms,), jnp.int32),
+        )
+
+    def _products(state: LinUCBState, x: jax.Array) -> jax.Array:
+        return jnp.einsum("kij,j->ki", state.a_inv, x)  # [K, d'] u_a = A_a^-1 x
+
+    def select(
+        key: jax.Array, state: LinUCBState, x: jax.Array, hp: Hyper
+    ) -> tuple[jax.Array, jax.Array]:
+        del key  # deterministic
+        x = augment(x, bias)
+        u = _products(state, x)
+        mean = jnp.einsum("kj,kj->k", state.b, u)
+        width_sq = jnp.maximum(jnp.einsum("kj,j->k", u, x), 0.0)
+        score = mean - jnp.asarray(hp.alpha, jnp.float32) * jnp.sqrt(width_sq)
+        action = jnp.argmin(score).astype(jnp.int32)  # first minimum: lowest index
+        return action, jnp.float32(1.0)
+
+    def update(
+        state: LinUCBState,
+        x: jax.Array,
+        action: jax.Array,
+        loss: jax.Array,
+        prob: jax.Array,
+        hp: Hyper,
+    ) -> LinUCBState:
+        del prob, hp  # LinUCB is deterministic: weight 1
+        x = augment(x, bias)
+        u = _products(state, x)[action]
+        one = jnp.float32(1.0)
+        a_inv = state.a_inv.at[action].set(
+            ridge.downdate(state.a_inv[action], u, x, one)
+        )
+        loss = jnp.asarray(loss, jnp.float32)
+        b = state.b.at[action].add(loss * x)
+        gram = state.gram
+        if refactor:
+            gram = gram.at[action].add(jnp.outer(x, x))
+        return LinUCBState(a_inv, b, gram, state.count.at[action].add(1))
+
+    def refresh(state: LinUCBState, hp: Hyper) -> LinUCBState:
+        del hp
+        if not refactor:
+            return state
+        return state._replace(a_inv=jax.vmap(ridge.invert_spd)(state.gram))
+
+    def theta(state: LinUCBState) -> jax.Array:
+        return jnp.einsum("kij,kj->ki", state.a_inv, state.b)
+
+    return Bandit("linucb", num_arms, dim, init, select, update, refresh, theta)

@@ -1,0 +1,84 @@
+"""Per-arm ridge statistics kept as inverses, updated with Sherman-Morrison.
+
+Both learners keep, for every arm a, A_a^-1 and b_a where
+A_a = reg * I + xx_a + sum_t w_t x_t x_t^T and b_a = xc_a + sum_t w_t c_t x_t.
+
+Numerics (float32): the rank-1 downdate A^-1 <- A^-1 - w u u^T / (1 + w x.u), with
+u = A^-1 x, preserves the exact symmetry of A^-1 (u_i u_j == u_j u_i bitwise), and
+keeps it positive definite because 1 + w x.u > 0. Its rounding error grows slowly
+with the number of updates and with cond(A); for long horizons at a tiny `reg` the
+learners can also store A itself (`refactor=True`) and re-factorise A^-1 from it with
+a Cholesky solve at every refresh (the runner's `refresh_every` rounds), which
+bounds the drift at the price of twice the memory.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import jax.scipy.linalg as jsl
+
+from mjx_bite.bandits.base import Prior
+
+
+def initial_statistics(
+    num_arms: int, dim: int, reg: jax.Array, prior: Prior | None
+) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Builds A^-1, b and A at the start of learning.
+
+    Args:
+      num_arms: K.
+      dim: d' (augmented width).
+      reg: [] ridge regulariser, > 0.
+      prior: warm-start statistics or None.
+
+    Returns:
+      (a_inv [K, d', d'], b [K, d'], gram [K, d', d']) in float32.
+    """
+    reg = jnp.asarray(reg, jnp.float32)
+    eye = jnp.eye(dim, dtype=jnp.float32)
+    if prior is None:
+        a_inv = jnp.broadcast_to(eye / reg, (num_arms, dim, dim))
+        gram = jnp.broadcast_to(eye * reg, (num_arms, dim, dim))
+        return a_inv, jnp.zeros((num_arms, dim), jnp.float32), gram
+    xx = jnp.asarray(prior.xx, jnp.float32)
+    if xx.shape != (num_arms, dim, dim) or prior.xc.shape != (num_arms, dim):
+        raise ValueError(
+            f"prior has shapes xx {xx.shape}, xc {prior.xc.shape}; the learner needs "
+            f"xx {(num_arms, dim, dim)} and xc {(num_arms, dim)} (d' includes the bias)"
+        )
+    gram = xx + reg * eye[None]
+    a_inv = jax.vmap(invert_spd)(gram)
+    return a_inv, jnp.asarray(prior.xc, jnp.float32), gram
+
+
+def invert_spd(gram: jax.Array) -> jax.Array:
+    """Inverse of a symmetric positive-definite matrix, exactly symmetrised.
+
+    Args:
+      gram: [d', d'].
+
+    Returns:
+      [d', d'] inverse.
+    """
+    eye = jnp.eye(gram.shape[-1], dtype=gram.dtype)
+    inv = jsl.cho_solve(jsl.cho_factor(gram, lower=True), eye)
+    return 0.5 * (inv + inv.T)
+
+
+def downdate(
+    a_inv_arm: jax.Array, u: jax.Array, x: jax.Array, weight: jax.Array
+) -> jax.Array:
+    """Sherman-Morrison: (A + w x x^T)^-1 from A^-1 and u = A^-1 x.
+
+    Args:
+      a_inv_arm: [d', d'] current inverse of one arm.
+      u: [d'] A^-1 x.
+      x: [d'] context.
+      weight: [] w > 0.
+
+    Returns:
+      [d', d'] updated inverse.
+    """
+    scale = weight / (1.0 + weight * jnp.dot(x, u))
+    return a_inv_arm - scale * jnp.outer(u, u)

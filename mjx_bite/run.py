@@ -1,0 +1,234 @@
+"""One learner over T rounds of an environment: a single jitted lax.scan."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_bite.bandits.base import Bandit, Hyper, Prior
+
+
+class Round(NamedTuple):
+    """What one round shows the learner, plus what the metrics need."""
+
+    context: jax.Array  # [d] float32
+    mean_loss: jax.Array  # [K] float32 expected loss of each arm
+    info: Any  # env-specific pytree (instance index, row index, ...)
+
+
+class Env(NamedTuple):
+    """A bandit environment as pure functions (gymnax style); params are a pytree.
+
+    Attributes:
+      num_arms: K.
+      dim: context width d.
+      reset: (key, params) -> env_state, once per learner run.
+      observe: (key, params, env_state, t) -> Round for round t (0-based).
+      loss: (key, params, env_state, round, action) -> [] realised loss.
+    """
+
+    num_arms: int
+    dim: int
+    reset: Callable[..., Any]
+    observe: Callable[..., Round]
+    loss: Callable[..., jax.Array]
+
+
+class Metrics(NamedTuple):
+    """Per-learner results, reduced on device. C checkpoints, K arms, T rounds."""
+
+    regret: jax.Array  # [C] cumulative pseudo-regret after checkpoints[c] rounds
+    cum_loss: jax.Array  # [] total realised loss
+    optimal_frac: jax.Array  # [] fraction of rounds whose arm had the least mean loss
+    final_success: jax.Array  # [] mean of 1 - loss over the last ceil(T/10) rounds
+    action_counts: jax.Array  # [K] int32
+    actions: jax.Array | None  # [T] int32, only with record=True
+    losses: jax.Array | None  # [T] float32 realised losses, only with record=True
+    regret_trace: jax.Array | None  # [T] cumulative pseudo-regret, only with record
+
+
+class _Step(NamedTuple):
+    action: jax.Array  # [] int32
+    loss: jax.Array  # [] float32 realised
+    regret: jax.Array  # [] float32 instantaneous pseudo-regret
+    optimal: jax.Array  # [] bool
+
+
+class _Carry(NamedTuple):
+    agent: Any
+    env_state: Any
+
+
+def log_checkpoints(horizon: int, num: int = 40) -> tuple[int, ...]:
+    """Roughly log-spaced round counts in [1, horizon], always ending at horizon."""
+    if horizon < 1:
+        raise ValueError(f"horizon must be >= 1, got {horizon}")
+    pts = np.unique(np.round(np.logspace(0, np.log10(horizon), num)).astype(int))
+    return tuple(int(p) for p in np.unique(np.append(pts, horizon)))
+
+
+def split_run_key(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(key_reset, key_rounds, key_agent): the env's keys never depend on the agent."""
+    key_env, key_agent = jax.random.split(key)
+    key_reset, key_rounds = jax.random.split(key_env)
+    return key_reset, key_rounds, key_agent
+
+
+def round_keys(key_rounds: jax.Array, t: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Keys for observe and loss in round t, from the run's env keys alone."""
+    key_observe, key_loss = jax.random.split(jax.random.fold_in(key_rounds, t))
+    return key_observe, key_loss
+
+
+def make_run(
+    bandit: Bandit,
+    env: Env,
+    horizon: int,
+    *,
+    checkpoints: Sequence[int] | None = None,
+    record: bool = False,
+    refresh_every: int = 256,
+) -> Callable[[Any, Hyper, jax.Array, Prior | None], Metrics]:
+    """Builds run(env_params, hyper, key, prior) -> Metrics for one learner.
+
+    The key is split once into env keys and key_agent; the context, outcome and
+    food streams come from the env keys alone, so every hyperparameter value sees the
+    same rounds for the same seed (common random numbers). Rounds run as a scan
+    over blocks of `refresh_every` rounds, with the learner's `refresh` between
+    blocks (no lax.cond, which vmap would turn into doing both branches).
+
+    Args:
+      bandit: the learner.
+      env: the environment.
+      horizon: T, static.
+      checkpoints: 1-based round counts at which to report cumulative regret
+        (default: log-spaced).
+      record: also return per-round actions, losses and regret.
+      refresh_every: rounds between learner refreshes (static).
+
+    Returns:
+      A pure function, to be jitted and vmapped by the caller.
+    """
+    if env.num_arms != bandit.num_arms or env.dim != bandit.dim:
+        raise ValueError(
+            f"environment has K={env.num_arms}, d={env.dim} but the learner was made "
+            f"with K={bandit.num_arms}, d={bandit.dim}"
+        )
+    checkpoints = tuple(checkpoints or log_checkpoints(horizon))
+    if min(checkpoints) < 1 or max(checkpoints) > horizon:
+        raise ValueError(f"checkpoints must lie in [1, {horizon}], got {checkpoints}")
+    block = max(1, min(int(refresh_every), horizon))
+    num_blocks, remainder = divmod(horizon, block)
+    last = max(1, -(-horizon // 10))
+
+    def run(env_params: Any, hp: Hyper, key: jax.Array, prior: Prior | None = None):
+        key_reset, key_rounds, key_agent = split_run_key(key)
+        env_state = env.reset(key_reset, env_params)
+        carry = _Carry(bandit.init(hp, prior), env_state)
+
+        def one_round(carry: _Carry, t: jax.Array):
+            key_observe, key_loss = round_keys(key_rounds, t)
+            rnd = env.observe(key_observe, env_params, carry.env_state, t)
+            key_select = jax.random.fold_in(key_agent, t)
+            action, prob = bandit.select(key_select, carry.agent, rnd.context, hp)
+            loss = env.loss(key_loss, env_params, carry.env_state, rnd, action)
+            agent = bandit.update(carry.agent, rnd.context, action, loss, prob, hp)
+            best = jnp.min(rnd.mean_loss)
+            step = _Step(
+                action=action,
+                loss=jnp.asarray(loss, jnp.float32),
+                regret=rnd.mean_loss[action] - best,
+                optimal=rnd.mean_loss[action] <= best,
+            )
+            return carry._replace(agent=agent), step
+
+        def one_block(carry: _Carry, ts: jax.Array):
+            carry, steps = jax.lax.scan(one_round, carry, ts)
+            return carry._replace(agent=bandit.refresh(carry.agent, hp)), steps
+
+        ts = jnp.arange(horizon, dtype=jnp.int32)
+        carry, steps = jax.lax.scan(
+            one_block, carry, ts[: num_blocks * block].reshape(num_blocks, block)
+        )
+        steps = jax.tree.map(lambda s: s.reshape((num_blocks * block,)), steps)
+        if remainder:
+            carry, tail = jax.lax.scan(one_round, carry, ts[num_blocks * block :])
+            steps = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), steps, tail)
+        return summarize(steps, checkpoints, bandit.num_arms, last, record)
+
+    return run
+
+
+def summarize(
+    steps: _Step, checkpoints: tuple[int, ...], num_arms: int, last: int, record: bool
+) -> Metrics:
+    """Reduces per-round steps [T] to Metrics on device."""
+    regret_trace = jnp.cumsum(steps.regret)
+    idx = jnp.asarray(checkpoints, jnp.int32) - 1
+    counts = jnp.zeros((num_arms,), jnp.int32).at[steps.action].add(1)
+    return Metrics(
+        regret=regret_trace[idx],
+        cum_loss=jnp.sum(steps.loss),
+        optimal_frac=jnp.mean(steps.optimal.astype(jnp.float32)),
+        final_success=1.0 - jnp.mean(steps.loss[-last:]),
+        action_counts=counts,
+        actions=steps.action if record else None,
+        losses=steps.loss if record else None,
+        regret_trace=regret_trace if record else None,
+    )
+
+
+@functools.partial(jax.jit, static_argnums=(0, 3, 4))
+def run_baselines(
+    env: Env, env_params: Any, keys: jax.Array, horizon: int, checkpoints: tuple
+) -> dict[str, Metrics]:
+    """Uniform-random and oracle (best expected arm) policies on the same streams.
+
+    Args:
+      env: the environment.
+      env_params: its params.
+      keys: [S] learner keys (the same seeds as the learners: same streams).
+      horizon: T.
+      checkpoints: as in make_run.
+
+    Returns:
+      {"uniform": Metrics [S], "oracle": Metrics [S]}.
+    """
+    last = max(1, -(-horizon // 10))
+
+    def one(key):
+        key_reset, key_rounds, key_agent = split_run_key(key)
+        env_state = env.reset(key_reset, env_params)
+
+        def one_round(_, t):
+            key_observe, key_loss = round_keys(key_rounds, t)
+            rnd = env.observe(key_observe, env_params, env_state, t)
+            best_arm = jnp.argmin(rnd.mean_loss).astype(jnp.int32)
+            rand_arm = jax.random.randint(
+                jax.random.fold_in(key_agent, t), (), 0, env.num_arms, jnp.int32
+            )
+            best = rnd.mean_loss[best_arm]
+            steps = {}
+            for name, arm in (("uniform", rand_arm), ("oracle", best_arm)):
+                loss = env.loss(key_loss, env_params, env_state, rnd, arm)
+                regret = jnp.mean(rnd.mean_loss) - best if name == "uniform" else 0.0
+                steps[name] = _Step(
+                    arm,
+                    jnp.asarray(loss, jnp.float32),
+                    jnp.asarray(regret, jnp.float32),
+                    rnd.mean_loss[arm] <= best,
+                )
+            return None, steps
+
+        _, steps = jax.lax.scan(one_round, None, jnp.arange(horizon, dtype=jnp.int32))
+        return {
+            name: summarize(s, checkpoints, env.num_arms, last, record=False)
+            for name, s in steps.items()
+        }
+
+    return jax.vmap(one)(keys)

@@ -1,0 +1,74 @@
+"""A synthetic linear-logistic bandit: contexts from a fixed pool, Bernoulli losses.
+
+It needs no simulation, so the bandit engine is complete and testable on its own.
+Each arm a has a weight vector w_a; a context x from the pool fails arm a with
+probability sigmoid(scale * (w_a . x) + offset_a).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from mjx_bite.run import Env, Round
+
+
+class SyntheticParams(NamedTuple):
+    pool: jax.Array  # [P, d] float32 contexts, ||x|| = 1
+    mean_loss: jax.Array  # [P, K] float32 failure probability of each arm
+
+
+def make_synthetic(
+    key: jax.Array,
+    dim: int,
+    num_arms: int = 6,
+    pool_size: int = 512,
+    scale: float = 4.0,
+) -> tuple[Env, SyntheticParams]:
+    """Builds the environment and its params from an explicit key.
+
+    Args:
+      key: PRNG key for the pool and the arm weights.
+      dim: d >= 1.
+      num_arms: K.
+      pool_size: P distinct contexts (each round draws one uniformly).
+      scale: logit scale; larger makes the best arm clearer.
+
+    Returns:
+      (env, params).
+    """
+    if dim < 1 or num_arms < 1 or pool_size < 1:
+        raise ValueError(
+            f"dim, num_arms and pool_size must be >= 1; got {dim}, {num_arms}, "
+            f"{pool_size}"
+        )
+    key_pool, key_w, key_b = jax.random.split(key, 3)
+    pool = jax.random.normal(key_pool, (pool_size, dim), jnp.float32)
+    pool = pool / jnp.linalg.norm(pool, axis=1, keepdims=True)
+    weights = jax.random.normal(key_w, (num_arms, dim), jnp.float32)
+    weights = weights / jnp.linalg.norm(weights, axis=1, keepdims=True)
+    offset = jax.random.uniform(key_b, (num_arms,), jnp.float32, -0.5, 0.5)
+    mean_loss = jax.nn.sigmoid(scale * pool @ weights.T + offset)
+    return synthetic_env(dim, num_arms, pool_size), SyntheticParams(pool, mean_loss)
+
+
+def synthetic_env(dim: int, num_arms: int, pool_size: int) -> Env:
+    """The Env functions of the synthetic bandit (stateless)."""
+
+    def reset(key, params):
+        del key, params
+        return ()
+
+    def observe(key, params: SyntheticParams, state, t):
+        del state, t
+        row = jax.random.randint(key, (), 0, pool_size, jnp.int32)
+        return Round(params.pool[row], params.mean_loss[row], row)
+
+    def loss(key, params: SyntheticParams, state, rnd: Round, action):
+        del state
+        fail = jax.random.uniform(key) < params.mean_loss[rnd.info, action]
+        return fail.astype(jnp.float32)
+
+    return Env(num_arms, dim, reset, observe, loss)
