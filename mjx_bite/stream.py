@@ -102,7 +102,9 @@ def replay(
             f"contexts have {contexts.shape[0]} rows but losses have {losses.shape[0]}"
         )
     if contexts.shape[0] == 0 or contexts.shape[1] == 0 or losses.shape[1] == 0:
-        raise ValueError(f"empty stream: contexts {contexts.shape}, losses {losses.shape}")
+        raise ValueError(
+            f"empty stream: contexts {contexts.shape}, losses {losses.shape}"
+        )
     if not (np.all(np.isfinite(contexts)) and np.all(np.isfinite(losses))):
         raise ValueError("contexts and losses must be finite")
     bandits.validate_hyper(alpha, reg, epsilon)

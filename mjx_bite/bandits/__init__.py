@@ -31,11 +31,15 @@ def make(name: str, num_arms: int = 6, dim: int = 128, **options) -> Bandit:
       A Bandit.
     """
     if name not in ALGORITHMS:
-        raise ValueError(f"unknown algorithm {name!r}; choose from {sorted(ALGORITHMS)}")
+        raise ValueError(
+            f"unknown algorithm {name!r}; choose from {sorted(ALGORITHMS)}"
+        )
     if not (isinstance(num_arms, int | np.integer) and num_arms >= 1):
         raise ValueError(f"num_arms must be a positive integer, got {num_arms!r}")
     if not (isinstance(dim, int | np.integer) and dim >= 1):
-        raise ValueError(f"dim (feature width d) must be a positive integer, got {dim!r}")
+        raise ValueError(
+            f"dim (feature width d) must be a positive integer, got {dim!r}"
+        )
     return ALGORITHMS[name][0](int(num_arms), int(dim), **options)
 
 

@@ -1,4 +1,4 @@
-"""Types shared by every learner: hyperparameters, warm-start prior, the Bandit tuple."""
+"""Types shared by every learner: hyperparameters, warm-start prior, Bandit."""
 
 from __future__ import annotations
 

@@ -25,7 +25,9 @@ class EGreedyState(NamedTuple):
 
     a_inv: jax.Array  # [K, d', d'] float32 per-arm inverse design matrix
     b: jax.Array  # [K, d'] float32 per-arm weighted sum of c x (plus the prior's)
-    theta: jax.Array  # [K, d'] float32 A^-1 b, kept incrementally, re-derived at refresh
+    theta: (
+        jax.Array
+    )  # [K, d'] float32 A^-1 b, kept incrementally, re-derived at refresh
     gram: jax.Array | None  # [K, d', d'] float32 A itself, only with refactor=True
     count: jax.Array  # [K] int32 pulls per arm
 
@@ -101,9 +103,7 @@ def make_egreedy(
         if refactor:
             gram = gram.at[action].add(weight * jnp.outer(x, x))
         return EGreedyState(
-            a_inv=state.a_inv.at[action].set(
-                ridge.downdate(a_inv_arm, u, x, weight)
-            ),
+            a_inv=state.a_inv.at[action].set(ridge.downdate(a_inv_arm, u, x, weight)),
             b=state.b.at[action].add(weight * loss * x),
             theta=state.theta.at[action].set(theta_arm + gain * u),
             gram=gram,

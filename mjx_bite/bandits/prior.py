@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import numpy as np
 import jax.numpy as jnp
+import numpy as np
 
 from mjx_bite.bandits.base import Prior
 
@@ -45,8 +45,10 @@ def prior_from_data(
     p = np.ones(n) if propensities is None else np.asarray(propensities, np.float64)
     if p.shape != (n,):
         raise ValueError(f"propensities must be [{n}], got {p.shape}")
-    if not np.issubdtype(a.dtype, np.integer) or a.min(initial=0) < 0 or (
-        a.max(initial=0) >= num_arms
+    if (
+        not np.issubdtype(a.dtype, np.integer)
+        or a.min(initial=0) < 0
+        or (a.max(initial=0) >= num_arms)
     ):
         raise ValueError(f"actions must be integers in [0, {num_arms})")
     if np.any(~(p > 0)) or np.any(p > 1):

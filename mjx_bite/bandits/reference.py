@@ -40,8 +40,8 @@ class History(NamedTuple):
     """What a reference learner did (closed loop) or would have done (forced)."""
 
     actions: np.ndarray  # [T] int64 decision of each round
-    probs: np.ndarray  # [T] float64 probability of that decision
     losses: np.ndarray  # [T] float64 loss fed back (closed loop: of the decision)
+    probs: np.ndarray  # [T] float64 probability of that decision
     scores: np.ndarray  # [T, K] float64 scores before the decision (lower is better)
 
 
@@ -191,7 +191,8 @@ def run(
       contexts: [T, d] raw contexts.
       hp: hyperparameters (Python or NumPy scalars).
       loss_table: [T, K] loss of every arm in each round (closed loop).
-      forced: (actions [T] int, losses [T], probs [T]) to update with.
+      forced: (actions [T] int, losses [T], probs [T]) to update with, in
+        History's order (a closed-loop History[:3] fits).
       num_arms: K; required with `forced` (with `loss_table` it is its width).
       prior: optional warm start, as for the JAX learners.
       bias: prepend the constant-1 feature.

@@ -1,0 +1,22 @@
+"""Base config of one learner on one environment (the unit a sweep varies)."""
+
+from ml_collections import config_dict
+
+
+def get_config(variant: str = "linucb") -> config_dict.ConfigDict:
+    """Variants: linucb | egreedy (the algorithm; both share every field)."""
+    cfg = config_dict.ConfigDict()
+    cfg.algorithm = variant
+    cfg.num_arms = 6
+    cfg.dim = 32  # raw feature width d (the learner adds the bias feature)
+    cfg.horizon = 1000
+    # Published tuning: alpha 0.05, epsilon 0 (greedy), lambda 1000 in the final study.
+    cfg.hparams = config_dict.ConfigDict(dict(alpha=0.05, reg=1.0, epsilon=0.0))
+    cfg.options = config_dict.ConfigDict(
+        dict(bias=True, importance_weighted=True, refactor=False, refresh_every=256)
+    )
+    cfg.warm_start = False
+    cfg.env = config_dict.ConfigDict(
+        dict(name="synthetic", seed=0, pool_size=512, scale=4.0)
+    )
+    return cfg

@@ -1,0 +1,1 @@
+"""Tables and plots from saved results (numpy, pandas, matplotlib; no tracing)."""

@@ -1,0 +1,168 @@
+"""Atomic file writes, provenance records, cache locations and content hashes."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import pathlib
+import platform
+import subprocess
+import sys
+import tempfile
+from collections.abc import Mapping
+from importlib import metadata
+from typing import Any
+
+import numpy as np
+
+PACKAGE_VERSION = "0.1.0"
+_TRACKED_PACKAGES = (
+    "mjx_bite",
+    "jax",
+    "jaxlib",
+    "mujoco",
+    "mujoco-mjx",
+    "numpy",
+    "optax",
+    "equinox",
+    "ml_collections",
+    "pandas",
+)
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> pathlib.Path:
+    """Writes data to a temp file beside `path`, then renames it into place."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> pathlib.Path:
+    """Text version of atomic_write_bytes (UTF-8)."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_save_npz(path: str | os.PathLike, **arrays: Any) -> pathlib.Path:
+    """np.savez_compressed into a temp file, then renamed into place."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Loads every array of an npz file into memory."""
+    with np.load(path, allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+def cache_root(cache_dir: str | os.PathLike | None = None) -> pathlib.Path:
+    """${XDG_CACHE_HOME:-~/.cache}/mjx_bite unless `cache_dir` says otherwise."""
+    if cache_dir:
+        return pathlib.Path(cache_dir).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache")
+    return pathlib.Path(base) / "mjx_bite"
+
+
+def _canonical(obj: Any) -> Any:
+    if isinstance(obj, Mapping):
+        return {str(k): _canonical(v) for k, v in sorted(obj.items())}
+    if isinstance(obj, tuple | list):
+        return [_canonical(v) for v in obj]
+    if hasattr(obj, "_asdict"):
+        return _canonical(obj._asdict())
+    if isinstance(obj, np.ndarray | np.generic) or type(obj).__module__.startswith(
+        "jax"
+    ):
+        arr = np.asarray(obj)
+        digest = hashlib.sha256(np.ascontiguousarray(arr).tobytes()).hexdigest()
+        return {"dtype": str(arr.dtype), "shape": list(arr.shape), "sha256": digest}
+    if isinstance(obj, float | int | str | bool) or obj is None:
+        return obj
+    return repr(obj)
+
+
+def content_hash(obj: Any, length: int = 16) -> str:
+    """Stable hex digest of json-able / numpy content plus the package version."""
+    payload = json.dumps(
+        {"version": PACKAGE_VERSION, "content": _canonical(obj)}, sort_keys=True
+    )
+    return hashlib.sha256(payload.encode()).hexdigest()[:length]
+
+
+def git_commit() -> str:
+    """The repository's HEAD commit (with '+dirty' if modified), or 'unknown'."""
+    root = pathlib.Path(__file__).resolve().parent.parent
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+        ).stdout.strip()
+        return sha + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def package_versions() -> dict[str, str]:
+    """Installed versions of the packages that determine results."""
+    out = {"python": platform.python_version()}
+    for name in _TRACKED_PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def write_provenance(out_dir: str | os.PathLike, config: Any = None) -> None:
+    """Writes config.json (the resolved config) and provenance.json into out_dir.
+
+    Args:
+      out_dir: output folder (created if missing).
+      config: a ConfigDict (anything with to_json), a mapping, or None.
+    """
+    out_dir = pathlib.Path(out_dir)
+    if config is not None:
+        text = (
+            config.to_json(indent=2)
+            if hasattr(config, "to_json")
+            else json.dumps(config, indent=2, default=str)
+        )
+        atomic_write_text(out_dir / "config.json", text + "\n")
+    record = {
+        "git_commit": git_commit(),
+        "versions": package_versions(),
+        "command": sys.argv,
+        "platform": platform.platform(),
+    }
+    try:
+        import jax
+
+        record["devices"] = [str(d) for d in jax.devices()]
+    except Exception:  # noqa: BLE001 - provenance must never fail a run
+        pass
+    atomic_write_text(out_dir / "provenance.json", json.dumps(record, indent=2) + "\n")

@@ -1,0 +1,266 @@
+"""Grid x seeds flattened into one learner axis; chunked, sharded, resumable runs.
+
+The engine takes typed values only (a Bandit, an Env and its params, a Grid) and
+never sees a ConfigDict. One structural choice (algorithm, d) compiles one program:
+the learner axis is cut into chunks of a fixed size (the last one padded), each
+chunk is sharded over every visible device along a 1-D mesh, and finished chunks
+are saved, so an interrupted sweep resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import pathlib
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from mjx_bite import bandits
+from mjx_bite.bandits.base import Bandit, Hyper, Prior
+from mjx_bite.io import atomic_save_npz, content_hash, load_npz
+from mjx_bite.run import Env, Metrics, make_run
+
+HYPER_FIELDS = Hyper._fields  # ("alpha", "reg", "epsilon")
+
+
+class Grid(NamedTuple):
+    """A Cartesian grid of hyperparameters x seeds, flattened to L learners."""
+
+    hyper: Hyper  # each leaf [L] float32
+    seed: np.ndarray  # [L] uint32; seed s gets the same key at every grid point
+    point: np.ndarray  # [L] int32 grid-point index of each learner
+    points: tuple[dict[str, float | None], ...]  # per point: used values, None unused
+
+
+def build_grid(
+    algorithm: str,
+    axes: Mapping[str, Sequence[float]],
+    num_seeds: int,
+    defaults: Hyper = Hyper(),
+) -> Grid:
+    """Cartesian product of the axes the algorithm uses, times seeds.
+
+    Axes an algorithm ignores (alpha for egreedy, epsilon for linucb) are dropped
+    for it rather than replicated, and reported as None.
+
+    Args:
+      algorithm: a name in bandits.ALGORITHMS.
+      axes: hyperparameter name -> values; names outside Hyper's fields are errors.
+      num_seeds: S >= 1.
+      defaults: values of used fields that have no axis.
+
+    Returns:
+      Grid with L = (number of points) * S learners, seed-major within a point.
+    """
+    unknown = sorted(set(axes) - set(HYPER_FIELDS))
+    if unknown:
+        raise ValueError(
+            f"unknown hyperparameter axes {unknown}; known: {HYPER_FIELDS}"
+        )
+    if not (isinstance(num_seeds, int | np.integer) and num_seeds >= 1):
+        raise ValueError(f"num_seeds must be a positive integer, got {num_seeds!r}")
+    used = bandits.uses(algorithm)
+    values = {}
+    for name in HYPER_FIELDS:
+        if name not in used:
+            values[name] = (None,)
+            continue
+        vals = tuple(axes.get(name, (getattr(defaults, name),)))
+        if not vals:
+            raise ValueError(f"axis {name!r} is empty")
+        values[name] = vals
+    for name in used:
+        bandits.validate_hyper(**{name: np.asarray(values[name], np.float64)})
+    points = tuple(
+        dict(zip(HYPER_FIELDS, combo, strict=True))
+        for combo in itertools.product(*(values[n] for n in HYPER_FIELDS))
+    )
+    num_points = len(points)
+    leaves = []
+    for name in HYPER_FIELDS:
+        col = [
+            p[name] if p[name] is not None else getattr(defaults, name) for p in points
+        ]
+        leaves.append(jnp.asarray(np.repeat(np.asarray(col, np.float32), num_seeds)))
+    return Grid(
+        hyper=Hyper(*leaves),
+        seed=np.tile(np.arange(num_seeds, dtype=np.uint32), num_points),
+        point=np.repeat(np.arange(num_points, dtype=np.int32), num_seeds),
+        points=points,
+    )
+
+
+def learner_keys(seed: jax.Array, base_seed: int) -> jax.Array:
+    """[L] typed keys: key(base_seed) folded with each learner's seed index."""
+    base = jax.random.key(base_seed)
+    return jax.vmap(lambda s: jax.random.fold_in(base, s))(seed)
+
+
+def state_bytes(bandit: Bandit, refactor: bool = False) -> int:
+    """Bytes of one learner's state (float32): K (d'^2 (1 + refactor) + 2 d')."""
+    width = bandit.dim + 1
+    return 4 * bandit.num_arms * (width * width * (1 + int(refactor)) + 2 * width)
+
+
+def default_memory_budget(device: jax.Device) -> int:
+    """Bytes one chunk may use: half the accelerator's memory, or 2 GiB on CPU."""
+    try:
+        stats = device.memory_stats() or {}
+    except Exception:  # noqa: BLE001 - not every backend reports memory
+        stats = {}
+    if "bytes_limit" in stats:
+        return int(stats["bytes_limit"] * 0.5)
+    return 2 * 1024**3
+
+
+def auto_chunk_size(
+    bandit: Bandit,
+    horizon: int,
+    num_learners: int,
+    num_devices: int,
+    budget: int,
+    refactor: bool = False,
+) -> int:
+    """Learners per chunk that fit `budget` bytes, a multiple of the device count.
+
+    Each learner needs its state about three times (carry in, carry out, update
+    temporaries) plus its per-round traces (4 arrays of T words).
+    """
+    per_learner = 3 * state_bytes(bandit, refactor) + 16 * horizon
+    fit = max(1, budget // per_learner) * num_devices
+    chunk = min(fit, _round_up(num_learners, num_devices))
+    return max(num_devices, chunk - chunk % num_devices)
+
+
+def _round_up(n: int, m: int) -> int:
+    return -(-n // m) * m
+
+
+def run_grid(
+    bandit: Bandit,
+    env: Env,
+    env_params: Any,
+    grid: Grid,
+    horizon: int,
+    *,
+    checkpoints: Sequence[int],
+    prior: Prior | None = None,
+    base_seed: int = 0,
+    chunk_size: int | None = None,
+    memory_budget: int | None = None,
+    refresh_every: int = 256,
+    refactor: bool = False,
+    devices: Sequence[jax.Device] | None = None,
+    resume_dir: str | os.PathLike | None = None,
+    progress: bool = True,
+) -> Metrics:
+    """Runs every learner of the grid; one compiled program for all chunks.
+
+    Args:
+      bandit: the learner (one structural choice).
+      env, env_params: the environment.
+      grid: from build_grid.
+      horizon: T.
+      checkpoints: 1-based rounds at which cumulative regret is reported.
+      prior: optional warm start shared by every learner.
+      base_seed: learner keys are fold_in(key(base_seed), seed index).
+      chunk_size: learners per call (rounded up to a multiple of the device count);
+        None sizes it from memory_budget and the state size.
+      memory_budget: bytes per chunk; None: half the device memory (2 GiB on CPU).
+      refresh_every: rounds between learner refreshes.
+      refactor: whether the bandit stores A (affects only the memory estimate).
+      devices: devices to shard over (default: all of jax.devices()).
+      resume_dir: folder for finished chunks; existing ones are loaded, not rerun.
+      progress: show a progress bar over chunks.
+
+    Returns:
+      Metrics with a leading [L] axis, as numpy arrays.
+    """
+    devices = list(devices or jax.devices())
+    num_devices = len(devices)
+    num_learners = int(grid.seed.shape[0])
+    budget = memory_budget or default_memory_budget(devices[0])
+    if chunk_size:
+        chunk = _round_up(int(chunk_size), num_devices)
+    else:
+        chunk = auto_chunk_size(
+            bandit, horizon, num_learners, num_devices, budget, refactor
+        )
+    num_chunks = math.ceil(num_learners / chunk)
+    run_one = make_run(
+        bandit, env, horizon, checkpoints=checkpoints, refresh_every=refresh_every
+    )
+
+    mesh = Mesh(np.asarray(devices), ("learner",))
+    sharded = NamedSharding(mesh, PartitionSpec("learner"))
+    replicated = NamedSharding(mesh, PartitionSpec())
+
+    def run_chunk(params, hyper, seed, prior):
+        keys = learner_keys(seed, base_seed)
+        return jax.vmap(run_one, in_axes=(None, 0, 0, None))(params, hyper, keys, prior)
+
+    compiled = jax.jit(run_chunk, out_shardings=sharded)
+    params_dev = jax.device_put(env_params, replicated)
+    prior_dev = jax.device_put(prior, replicated) if prior is not None else None
+
+    tag = None
+    if resume_dir is not None:
+        resume_dir = pathlib.Path(resume_dir)
+        tag = content_hash(
+            dict(
+                bandit=(bandit.name, bandit.num_arms, bandit.dim),
+                horizon=horizon,
+                checkpoints=tuple(checkpoints),
+                chunk=chunk,
+                base_seed=base_seed,
+                refresh_every=refresh_every,
+                hyper=grid.hyper,
+                seed=grid.seed,
+                params=env_params,
+                prior=prior,
+            )
+        )
+    pieces = []
+    for c in _progress(range(num_chunks), progress, f"{bandit.name} d={bandit.dim}"):
+        path = resume_dir / f"{tag}_chunk{c:05d}.npz" if tag else None
+        if path is not None and path.exists():
+            pieces.append(_metrics_from_npz(load_npz(path)))
+            continue
+        idx = np.arange(c * chunk, (c + 1) * chunk)
+        idx = np.minimum(idx, num_learners - 1)  # pad with copies of the last one
+        hyper = jax.device_put(
+            Hyper(*(np.asarray(leaf)[idx] for leaf in grid.hyper)), sharded
+        )
+        seed = jax.device_put(grid.seed[idx], sharded)
+        out = jax.device_get(compiled(params_dev, hyper, seed, prior_dev))
+        out = Metrics(*(None if a is None else np.asarray(a) for a in out))
+        if path is not None:
+            atomic_save_npz(
+                path, **{k: v for k, v in out._asdict().items() if v is not None}
+            )
+        pieces.append(out)
+    stacked = Metrics(
+        *(
+            None if pieces[0][i] is None else np.concatenate([p[i] for p in pieces])
+            for i in range(len(Metrics._fields))
+        )
+    )
+    return Metrics(*(None if a is None else a[:num_learners] for a in stacked))
+
+
+def _metrics_from_npz(arrays: dict[str, np.ndarray]) -> Metrics:
+    return Metrics(**{f: arrays.get(f) for f in Metrics._fields})
+
+
+def _progress(it, enabled: bool, desc: str):
+    if not enabled:
+        return it
+    from tqdm.auto import tqdm
+
+    return tqdm(it, desc=desc, unit="chunk", leave=False)
