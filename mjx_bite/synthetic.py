@@ -50,7 +50,7 @@ def make_synthetic(
     weights = jax.random.normal(key_w, (num_arms, dim), jnp.float32)
     weights = weights / jnp.linalg.norm(weights, axis=1, keepdims=True)
     offset = jax.random.uniform(key_b, (num_arms,), jnp.float32, -0.5, 0.5)
-    mean_loss = jax.nn.sigmoid(scale * pool @ weights.T + offset)
+    mean_loss = jax.nn.sigmoid(scale * pool @ weights.T + offset[None, :])
     return synthetic_env(dim, num_arms, pool_size), SyntheticParams(pool, mean_loss)
 
 

@@ -1,0 +1,97 @@
+"""Sweep engine: grid construction, chunk invariance, resume, compile count."""
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_bite import bandits
+from mjx_bite.run import log_checkpoints
+from mjx_bite.sweep import auto_chunk_size, build_grid, run_grid
+from mjx_bite.synthetic import make_synthetic
+
+HORIZON = 120
+CHECKPOINTS = log_checkpoints(HORIZON, 10)
+
+
+@pytest.fixture(scope="module")
+def synthetic():
+    return make_synthetic(jax.random.key(3), 8, pool_size=64)
+
+
+def test_grid_is_cartesian_and_drops_unused_axes():
+    axes = dict(alpha=(0.1, 1.0), reg=(1.0, 10.0, 100.0), epsilon=(0.0, 0.5))
+    lin = build_grid("linucb", axes, num_seeds=4)
+    assert len(lin.points) == 6 and lin.seed.shape == (24,)
+    assert all(p["epsilon"] is None for p in lin.points)
+    eg = build_grid("egreedy", axes, num_seeds=4)
+    assert len(eg.points) == 6 and all(p["alpha"] is None for p in eg.points)
+    # seed s is the same seed index at every grid point (common random numbers)
+    np.testing.assert_array_equal(lin.seed.reshape(6, 4), np.tile(np.arange(4), (6, 1)))
+
+
+@pytest.mark.parametrize(
+    "axes, message",
+    [
+        (dict(alpha=(-0.1,)), "alpha"),
+        (dict(reg=(0.0,)), "reg"),
+        (dict(epsilon=(1.5,)), "epsilon"),
+        (dict(gamma=(1.0,)), "unknown hyperparameter"),
+    ],
+)
+def test_grid_rejects_bad_values(axes, message):
+    algorithm = "egreedy" if "epsilon" in axes else "linucb"
+    with pytest.raises(ValueError, match=message):
+        build_grid(algorithm, axes, num_seeds=2)
+
+
+def test_chunk_size_does_not_change_results(synthetic, tmp_path):
+    env, params = synthetic
+    bandit = bandits.make("egreedy", 6, 8)
+    grid = build_grid("egreedy", dict(epsilon=(0.0, 0.2, 0.5)), num_seeds=3)
+    whole = run_grid(bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS,
+                     progress=False)
+    chunked = run_grid(bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS,
+                       chunk_size=4, progress=False, resume_dir=tmp_path)
+    np.testing.assert_array_equal(whole.action_counts, chunked.action_counts)
+    np.testing.assert_allclose(whole.regret, chunked.regret, rtol=1e-6, atol=1e-5)
+    assert len(list(tmp_path.glob("*_chunk*.npz"))) == 3
+    # a re-run loads the finished chunks instead of recomputing them
+    again = run_grid(bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS,
+                     chunk_size=4, progress=False, resume_dir=tmp_path)
+    np.testing.assert_array_equal(again.action_counts, chunked.action_counts)
+
+
+def test_paired_seeds_share_streams(synthetic):
+    """With alpha = 0 twice, two grid points with the same seed act identically."""
+    env, params = synthetic
+    bandit = bandits.make("linucb", 6, 8)
+    grid = build_grid("linucb", dict(alpha=(0.0, 0.0)), num_seeds=2)
+    m = run_grid(bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS,
+                 progress=False)
+    np.testing.assert_array_equal(m.action_counts[:2], m.action_counts[2:])
+    assert not np.array_equal(m.action_counts[0], m.action_counts[1])
+
+
+def test_one_compile_per_structural_choice(synthetic, monkeypatch):
+    env, params = synthetic
+    bandit = bandits.make("linucb", 6, 8)
+    traces = []
+    original = bandit.init
+
+    def counting_init(*args, **kwargs):
+        traces.append(1)
+        return original(*args, **kwargs)
+
+    bandit = bandit._replace(init=counting_init)
+    grid = build_grid("linucb", dict(alpha=(0.0, 0.1, 1.0)), num_seeds=3)
+    run_grid(bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS,
+             chunk_size=2, progress=False)
+    assert len(traces) == 1  # 5 chunks, one trace
+
+
+def test_auto_chunk_fits_budget():
+    big = bandits.make("linucb", 6, 2048)
+    chunk = auto_chunk_size(big, 1000, 10_000, 1, budget=8 * 1024**3)
+    assert 1 <= chunk < 10_000
+    assert chunk * 3 * 6 * 2049**2 * 4 <= 8 * 1024**3
+    assert auto_chunk_size(big, 1000, 10_000, 4, budget=8 * 1024**3) % 4 == 0
