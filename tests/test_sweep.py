@@ -48,16 +48,35 @@ def test_chunk_size_does_not_change_results(synthetic, tmp_path):
     env, params = synthetic
     bandit = bandits.make("egreedy", 6, 8)
     grid = build_grid("egreedy", dict(epsilon=(0.0, 0.2, 0.5)), num_seeds=3)
-    whole = run_grid(bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS,
-                     progress=False)
-    chunked = run_grid(bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS,
-                       chunk_size=4, progress=False, resume_dir=tmp_path)
+    whole = run_grid(
+        bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS, progress=False
+    )
+    chunked = run_grid(
+        bandit,
+        env,
+        params,
+        grid,
+        HORIZON,
+        checkpoints=CHECKPOINTS,
+        chunk_size=4,
+        progress=False,
+        resume_dir=tmp_path,
+    )
     np.testing.assert_array_equal(whole.action_counts, chunked.action_counts)
     np.testing.assert_allclose(whole.regret, chunked.regret, rtol=1e-6, atol=1e-5)
     assert len(list(tmp_path.glob("*_chunk*.npz"))) == 3
     # a re-run loads the finished chunks instead of recomputing them
-    again = run_grid(bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS,
-                     chunk_size=4, progress=False, resume_dir=tmp_path)
+    again = run_grid(
+        bandit,
+        env,
+        params,
+        grid,
+        HORIZON,
+        checkpoints=CHECKPOINTS,
+        chunk_size=4,
+        progress=False,
+        resume_dir=tmp_path,
+    )
     np.testing.assert_array_equal(again.action_counts, chunked.action_counts)
 
 
@@ -66,8 +85,9 @@ def test_paired_seeds_share_streams(synthetic):
     env, params = synthetic
     bandit = bandits.make("linucb", 6, 8)
     grid = build_grid("linucb", dict(alpha=(0.0, 0.0)), num_seeds=2)
-    m = run_grid(bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS,
-                 progress=False)
+    m = run_grid(
+        bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS, progress=False
+    )
     np.testing.assert_array_equal(m.action_counts[:2], m.action_counts[2:])
     assert not np.array_equal(m.action_counts[0], m.action_counts[1])
 
@@ -84,8 +104,16 @@ def test_one_compile_per_structural_choice(synthetic, monkeypatch):
 
     bandit = bandit._replace(init=counting_init)
     grid = build_grid("linucb", dict(alpha=(0.0, 0.1, 1.0)), num_seeds=3)
-    run_grid(bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS,
-             chunk_size=2, progress=False)
+    run_grid(
+        bandit,
+        env,
+        params,
+        grid,
+        HORIZON,
+        checkpoints=CHECKPOINTS,
+        chunk_size=2,
+        progress=False,
+    )
     assert len(traces) == 1  # 5 chunks, one trace
 
 

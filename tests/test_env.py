@@ -1,0 +1,80 @@
+"""TableEnv: schedules, outcome draws and means from a small hand-made table."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_bite import bandits
+from mjx_bite.env import make_schedule, make_table_env, table_params
+from mjx_bite.run import log_checkpoints, make_run, round_keys
+
+NAMES = ("apple", "carrot", "banana_ripe")
+
+
+def small_table():
+    rng = np.random.default_rng(0)
+    food = np.repeat(np.arange(3), 4)  # 12 instances, 4 per food
+    best = np.array([0, 3, 5])[food]  # each food has one good action
+    success = rng.random((12, 6, 8)) < 0.1
+    success[np.arange(12), best] = rng.random((12, 8)) < 0.9
+    valid = np.ones_like(success)
+    valid[0, 0, :3] = False  # a few NaN rollouts
+    features = np.eye(3, dtype=np.float32)[food] + 0.05 * rng.normal(size=(12, 3))
+    return food, success, valid, features.astype(np.float32)
+
+
+def test_schedule_phases_and_errors():
+    food, *_ = small_table()
+    ends, pool, size = make_schedule(
+        food, NAMES, [("apple", 3), (("carrot", "apple"), 2)]
+    )
+    np.testing.assert_array_equal(ends, [3, 5])
+    np.testing.assert_array_equal(size, [4, 8])
+    assert set(pool[1, :8]) == set(range(8))
+    with pytest.raises(ValueError, match="unknown food"):
+        make_schedule(food, NAMES, [("durian", 3)])
+    with pytest.raises(ValueError, match="no instances"):
+        make_schedule(food, NAMES, [("apple", 3)], allowed=food != 0)
+
+
+def test_rounds_follow_the_schedule_and_means():
+    food, success, valid, features = small_table()
+    sched = make_schedule(food, NAMES, [("apple", 2), ("banana_ripe", 3)])
+    params = table_params(features, success, valid, sched)
+    rate = (success & valid).sum(2) / valid.sum(2)
+    np.testing.assert_allclose(params.mean_loss, 1 - rate, atol=1e-6)
+    env = make_table_env(3)
+    shown = []
+    for t in range(7):
+        key_observe, _ = round_keys(jax.random.key(1), jnp.int32(t))
+        shown.append(int(env.observe(key_observe, params, (), jnp.int32(t)).info))
+    foods = food[shown]
+    np.testing.assert_array_equal(foods, [0, 0, 2, 2, 2, 0, 0])  # cycles
+
+
+def test_invalid_rollouts_are_never_drawn():
+    food, success, valid, features = small_table()
+    success[0, 0, :3] = True  # invalid seeds succeed; valid ones fail
+    success[0, 0, 3:] = False
+    params = table_params(
+        features, success, valid, make_schedule(food, NAMES, [("apple", 1)])
+    )
+    env = make_table_env(3)
+    rnd = env.observe(jax.random.key(0), params, (), jnp.int32(0))._replace(
+        info=jnp.int32(0)
+    )
+    keys = jax.random.split(jax.random.key(2), 200)
+    losses = jax.vmap(lambda k: env.loss(k, params, (), rnd, jnp.int32(0)))(keys)
+    assert float(losses.min()) == 1.0
+
+
+def test_linucb_learns_the_table():
+    food, success, valid, features = small_table()
+    sched = make_schedule(food, NAMES, [(NAMES, 1)])
+    params = table_params(features, success, valid, sched)
+    env = make_table_env(3)
+    bandit = bandits.make("linucb", 6, 3)
+    run = jax.jit(make_run(bandit, env, 300, checkpoints=log_checkpoints(300, 5)))
+    m = run(params, bandits.Hyper(alpha=0.1, reg=1.0), jax.random.key(0), None)
+    assert float(m.optimal_frac) > 0.7
