@@ -163,7 +163,8 @@ def execute_sweep(
             )
             frames.append(df), means.append(m), cis.append(c)
     summary = pd.concat(frames, ignore_index=True)
-    if out_dir is not None:
+    # Across hosts every process holds all results; the first one writes them.
+    if out_dir is not None and jax.process_index() == 0:
         _write_outputs(
             pathlib.Path(out_dir),
             cfg,

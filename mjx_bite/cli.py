@@ -83,6 +83,11 @@ def main(argv: list[str] | None = None) -> int:
             "gif", False, "simulate: also write an animation", flag_values=fv
         )
         flags.DEFINE_bool("debug", False, "print full tracebacks", flag_values=fv)
+        flags.DEFINE_bool(
+            "distributed", False,
+            "call jax.distributed.initialize() first (one process per host)",
+            flag_values=fv,
+        )
         fv(sys.argv)
         config = fv.config
     except (flags.Error, ValueError, KeyError, AttributeError, TypeError) as err:
@@ -98,6 +103,10 @@ def main(argv: list[str] | None = None) -> int:
     out_dir = pathlib.Path(fv.out)
     cache_dir = cache_root(fv.cache_dir)
     _enable_compilation_cache(cache_dir)
+    if fv.distributed:
+        import jax
+
+        jax.distributed.initialize()  # reads the cluster's environment (SLURM, ...)
     module = importlib.import_module(f"mjx_bite.commands.{stage}")
     try:
         module.run(config, out_dir, cache_dir, {"gif": fv.gif, "debug": fv.debug})

@@ -238,7 +238,7 @@ def run_grid(
             Hyper(*(np.asarray(leaf)[idx] for leaf in grid.hyper)), sharded
         )
         seed = jax.device_put(grid.seed[idx], sharded)
-        out = jax.device_get(compiled(params_dev, hyper, seed, prior_dev))
+        out = _gather(compiled(params_dev, hyper, seed, prior_dev))
         out = Metrics(*(None if a is None else np.asarray(a) for a in out))
         if path is not None:
             atomic_save_npz(
@@ -252,6 +252,15 @@ def run_grid(
         )
     )
     return Metrics(*(None if a is None else a[:num_learners] for a in stacked))
+
+
+def _gather(metrics: Metrics) -> Metrics:
+    """Device arrays -> host numpy; across hosts, every process gets all learners."""
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        return multihost_utils.process_allgather(metrics, tiled=True)
+    return jax.device_get(metrics)
 
 
 def _metrics_from_npz(arrays: dict[str, np.ndarray]) -> Metrics:
