@@ -1,4 +1,4 @@
-"""mjx_bite: vmapped contextual bandits and MJX skewering simulation for robot feeding."""
+"""mjx_bite: vmapped contextual bandits and MJX skewering for robot feeding."""
 
 from mjx_bite import bandits
 from mjx_bite.stream import replay

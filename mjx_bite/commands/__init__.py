@@ -1,1 +1,1 @@
-"""Command-line stages: each converts a ConfigDict into typed values and runs one stage."""
+"""Command-line stages: each turns a ConfigDict into typed values, runs one stage."""
