@@ -19,13 +19,14 @@ import csv
 import io
 import os
 import pathlib
-import tempfile
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
+
+from mjx_bite.io import atomic_write_bytes
 
 NUM_ARMS = 6
 _SCALAR_COLUMNS = ("food", "action", "loss", "propensity")
@@ -226,19 +227,6 @@ def load_logged(path: str | os.PathLike, num_arms: int = NUM_ARMS) -> LoggedData
         raise ValueError(f"{path}: {e}") from None
 
 
-def _atomic_write(path: pathlib.Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def save_logged(
     path: str | os.PathLike, data: LoggedData, num_arms: int = NUM_ARMS
 ) -> None:
@@ -260,7 +248,7 @@ def save_logged(
         payload = buf.getvalue()
     else:
         raise ValueError(f"{path}: expected a .csv or .npz file")
-    _atomic_write(path, payload)
+    atomic_write_bytes(path, payload)
 
 
 def _food_action_means(
