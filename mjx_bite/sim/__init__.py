@@ -1,0 +1,28 @@
+"""MJX skewering simulation: scene, food library, actions, tine model, rollouts."""
+
+from mjx_bite.sim.actions import ACTION_NAMES, NUM_ACTIONS
+from mjx_bite.sim.foods import FoodSpec, FoodTable, food_table, make_library
+from mjx_bite.sim.randomize import Instances, grid_indices, sample_instances, take
+from mjx_bite.sim.scene import BACKGROUNDS, FORK_MODES, Scene, SceneSpec, make_scene
+from mjx_bite.sim.skewer import Outcome, SimParams, make_attempt
+
+__all__ = [
+    "ACTION_NAMES",
+    "BACKGROUNDS",
+    "FORK_MODES",
+    "FoodSpec",
+    "FoodTable",
+    "Instances",
+    "NUM_ACTIONS",
+    "Outcome",
+    "Scene",
+    "SceneSpec",
+    "SimParams",
+    "food_table",
+    "grid_indices",
+    "make_attempt",
+    "make_library",
+    "make_scene",
+    "sample_instances",
+    "take",
+]

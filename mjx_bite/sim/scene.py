@@ -1,0 +1,235 @@
+"""MJCF scene (plate, background geoms, food, fork or arm), mjx.put_model and ids.
+
+One model serves every food and background, so that a vmapped batch may mix
+them: the food body carries one geom per shape class (the inactive ones are
+shrunk to a point at the body centre, where they touch nothing), the plate is
+a plane (MJX-JAX has no ellipsoid-box collision), the plate rim of the `wall`
+background is a vertical plane placed beside the item per rollout (parked far
+away otherwise), and the `lettuce` background is a compliant, slippery
+support: softer contact and lower friction on the same plane. All of these
+are per-rollout Model fields, so no background or food needs a recompile.
+
+Fork modes (structural, one compiled program each): ``"fork"`` is a dynamic
+fork welded to a scripted mocap target (fast); ``"arm"`` is the JACO-like
+revolute arm of ``arm.py`` tracking the same fork trajectory through
+differential IK and joint servos.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from mjx_bite.sim import arm, tines
+
+FORK_MODES = ("fork", "arm")
+BACKGROUNDS = ("isolated", "wall", "lettuce")
+FOOD_GEOMS = ("food_ellipsoid", "food_box", "food_capsule")  # index = shape class
+FOOD_SITES = ("s1", "s1m", "s2", "s2m")
+PARK = 5.0  # m, where the wall plane waits when the background has no rim
+
+
+class SceneSpec(NamedTuple):
+    """Structural (compile-time) scene settings."""
+
+    mode: str = "fork"  # "fork" (welded fork) or "arm" (revolute arm)
+    dt: float = 0.002  # s
+    iterations: int = 10  # Newton iterations
+    ls_iterations: int = 16
+
+
+class Background(NamedTuple):
+    """Contact physics of one background (numpy, [] or small vectors)."""
+
+    solref: tuple[float, float]  # contact time constant (s), damping ratio
+    solimp: tuple[float, float, float]  # impedance d0, dwidth, width (m)
+    friction_scale: float  # multiplies the item's plate friction
+    wall: bool  # a rim beside the item blocks sliding away
+
+
+DEFAULT_BACKGROUNDS = {
+    "isolated": Background((0.005, 1.0), (0.9, 0.95, 0.001), 1.0, False),
+    "wall": Background((0.005, 1.0), (0.9, 0.95, 0.001), 1.0, True),
+    # a leaf: a few mm of springy give and a wet, slippery surface
+    "lettuce": Background((0.03, 0.6), (0.3, 0.9, 0.004), 0.6, False),
+}
+
+
+class Scene(NamedTuple):
+    """A compiled scene: MuJoCo model, its MJX copy, and the ids rollouts need."""
+
+    spec: SceneSpec
+    mj_model: mujoco.MjModel
+    model: mjx.Model
+    food_body: int
+    fork_body: int
+    floor_geom: int
+    wall_geom: int
+    food_geoms: tuple[int, int, int]
+    food_sites: tuple[int, int, int, int]
+    tendons: tuple[int, ...]
+    food_qadr: int
+    food_dadr: int
+    fork_qadr: int  # -1 in arm mode
+    mocap: int  # -1 in arm mode
+    efc_tendon: int  # first constraint row of the tendon frictions
+
+
+def _fork_contents() -> str:
+    tine_rows = "\n".join(
+        f'<geom name="tine{i}" type="capsule" fromto="{x:.4f} 0 {-tines.TINE_LENGTH} '
+        f'{x:.4f} 0 0" size="{tines.TINE_RADIUS}" mass="0.001" contype="0" '
+        'conaffinity="0" rgba=".8 .8 .85 1"/>'
+        for i, x in enumerate(tines.TINE_X)
+    )
+    far = tines.FAR
+    base = -tines.TINE_LENGTH
+    return f"""
+      <geom name="handle" type="capsule" fromto="0 0 {base} 0 0 {base - 0.1}"
+            size="0.004" mass="0.04" contype="0" conaffinity="0" rgba=".75 .75 .8 1"/>
+      <geom name="neck" type="box" pos="0 0 {base - 0.002}" size="0.011 0.002 0.002"
+            mass="0.002" contype="0" conaffinity="0" rgba=".75 .75 .8 1"/>
+      {tine_rows}
+      <site name="tcp" pos="0 0 0" size="0.002"/>
+      <site name="far_z" pos="0 0 {-far}"/>
+      <site name="far_pz" pos="0 0 {far}"/>
+      <site name="far_x" pos="{far} 0 0"/>
+      <site name="far_y" pos="0 {far} 0"/>
+      <site name="far_my" pos="0 {-far} 0"/>"""
+
+
+def _tendons_xml() -> str:
+    attrs = 'frictionloss="1e-3" solreffriction="0.005 1" solimpfriction="0.99 0.999 0.001"'
+
+    def spatial(name, *pairs):
+        body = '<pulley divisor="1"/>'.join(
+            f'<site site="{a}"/><site site="{b}"/>' for a, b in pairs
+        )
+        return f'<spatial name="{name}" {attrs}>{body}</spatial>'
+
+    rows = [
+        spatial("t_ax", ("food_c", "far_z")),
+        spatial("t_latx", ("food_c", "far_x")),
+        spatial("t_laty", ("food_c", "far_y")),
+        spatial("t_spin", ("s1", "far_y"), ("s1m", "far_my")),
+        spatial("t_tilty", ("s1", "far_z"), ("s1m", "far_pz")),
+        spatial("t_tiltx", ("s2", "far_z"), ("s2m", "far_pz")),
+    ]
+    return "<tendon>" + "\n".join(rows) + "</tendon>"
+
+
+def build_xml(spec: SceneSpec) -> str:
+    """MJCF text of the scene for one fork mode and solver setting."""
+    if spec.mode not in FORK_MODES:
+        raise ValueError(f"unknown fork mode {spec.mode!r}; expected one of {FORK_MODES}")
+    if spec.dt <= 0 or spec.iterations < 1 or spec.ls_iterations < 1:
+        raise ValueError(f"bad solver settings in {spec}")
+    if spec.mode == "fork":
+        fork = f"""
+    <body name="target" mocap="true" pos="0 0 0.2"/>
+    <body name="fork" pos="0 0 0.2">
+      <freejoint name="fork_free"/>
+      {_fork_contents()}
+    </body>"""
+        equality = '<equality><weld body1="target" body2="fork" solref="0.004 1"/></equality>'
+        actuators = ""
+    else:
+        fork = arm.arm_xml(_fork_contents())
+        equality = ""
+        actuators = arm.actuator_xml()
+    food_geom = 'condim="3" contype="1" conaffinity="1" friction="0.5 0.005 0.0001"'
+    return f"""
+<mujoco model="mjx_bite_skewer_{spec.mode}">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{spec.dt}" iterations="{spec.iterations}"
+          ls_iterations="{spec.ls_iterations}" integrator="implicitfast"
+          solver="Newton" cone="pyramidal">
+    <flag eulerdamp="disable"/>
+  </option>
+  <visual><global offwidth="640" offheight="480"/></visual>
+  <asset>
+    <material name="plate_mat" rgba=".92 .92 .95 1"/>
+    <material name="food_mat" rgba=".95 .7 .3 1"/>
+  </asset>
+  <worldbody>
+    <light pos="0 -0.3 0.8" dir="0 0.3 -1" directional="true"/>
+    <camera name="side" pos="0.0 -0.22 0.12" xyaxes="1 0 0 0 0.45 0.9"/>
+    <geom name="floor" type="plane" size="0.15 0.15 0.01" material="plate_mat"
+          contype="1" conaffinity="1" friction="0.001 0.005 0.0001"/>
+    <geom name="wall" type="plane" pos="0 0 {PARK}" size="0.03 0.03 0.01"
+          rgba=".8 .8 .9 .5" contype="1" conaffinity="1" friction="0.001 0.005 0.0001"/>
+    {fork}
+    <body name="food" pos="0 0 0.01">
+      <freejoint name="food_free"/>
+      <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
+      <geom name="food_ellipsoid" type="ellipsoid" size="0.015 0.012 0.008"
+            material="food_mat" {food_geom}/>
+      <geom name="food_box" type="box" size="0.0001 0.0001 0.0001"
+            material="food_mat" {food_geom}/>
+      <geom name="food_capsule" type="capsule" size="0.0001 0.0001"
+            quat="0.70710678 0 0.70710678 0" material="food_mat" {food_geom}/>
+      <site name="food_c" pos="0 0 0"/>
+      <site name="s1" pos="{tines.ROT_LEVER} 0 0"/>
+      <site name="s1m" pos="{-tines.ROT_LEVER} 0 0"/>
+      <site name="s2" pos="0 {tines.ROT_LEVER} 0"/>
+      <site name="s2m" pos="0 {-tines.ROT_LEVER} 0"/>
+    </body>
+  </worldbody>
+  {equality}
+  {_tendons_xml()}
+  {actuators}
+</mujoco>"""
+
+
+def make_scene(spec: SceneSpec = SceneSpec()) -> Scene:
+    """Compiles the scene and copies it to MJX.
+
+    Args:
+      spec: fork mode and solver settings.
+
+    Returns:
+      A Scene with the MuJoCo and MJX models and the body/geom/site/tendon ids.
+    """
+    mj_model = mujoco.MjModel.from_xml_string(build_xml(spec))
+    with jax.numpy_rank_promotion("allow"), jax.numpy_dtype_promotion("standard"):
+        model = mjx.put_model(mj_model)
+    food_jnt = mj_model.joint("food_free").id
+    fork_mode = spec.mode == "fork"
+    fork_qadr = int(mj_model.jnt_qposadr[mj_model.joint("fork_free").id]) if fork_mode else -1
+    mocap = int(mj_model.body_mocapid[mj_model.body("target").id]) if fork_mode else -1
+    return Scene(
+        spec=spec,
+        mj_model=mj_model,
+        model=model,
+        food_body=mj_model.body("food").id,
+        fork_body=mj_model.body("fork").id,
+        floor_geom=mj_model.geom("floor").id,
+        wall_geom=mj_model.geom("wall").id,
+        food_geoms=tuple(mj_model.geom(n).id for n in FOOD_GEOMS),
+        food_sites=tuple(mj_model.site(n).id for n in FOOD_SITES),
+        tendons=tuple(mj_model.tendon(n).id for n in tines.TENDON_NAMES),
+        food_qadr=int(mj_model.jnt_qposadr[food_jnt]),
+        food_dadr=int(mj_model.jnt_dofadr[food_jnt]),
+        fork_qadr=fork_qadr,
+        mocap=mocap,
+        efc_tendon=6 if fork_mode else 0,  # weld rows come first in MJX's layout
+    )
+
+
+def background_arrays(backgrounds: dict[str, Background] | None = None) -> dict:
+    """Stacks background physics into [3, ...] numpy arrays (BACKGROUNDS order)."""
+    bgs = DEFAULT_BACKGROUNDS if backgrounds is None else backgrounds
+    missing = [b for b in BACKGROUNDS if b not in bgs]
+    if missing:
+        raise ValueError(f"background physics missing for {missing}")
+    rows = [bgs[b] for b in BACKGROUNDS]
+    return {
+        "solref": np.array([r.solref for r in rows], np.float32),
+        "solimp": np.array([r.solimp for r in rows], np.float32),
+        "friction_scale": np.array([r.friction_scale for r in rows], np.float32),
+        "wall": np.array([r.wall for r in rows], np.bool_),
+    }

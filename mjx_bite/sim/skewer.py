@@ -1,0 +1,273 @@
+"""One skewering attempt as one lax.scan over MJX physics steps.
+
+``make_attempt(scene, params)`` returns ``attempt(key, instance, action) ->
+Outcome`` for ONE attempt (no batch axis; jittable and vmappable over all
+three arguments). Items of every shape class and background share the same
+compiled program: everything that differs between them is a Model field set
+inside the function.
+
+Success comes out of the dynamics only: at the end of the episode the item's
+centre must be at least SUCCESS_LIFT above where it started and still carry
+embedded tines.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from mujoco import mjx
+
+from mjx_bite.sim import actions, arm, scene as scene_lib, tines
+from mjx_bite.sim.randomize import Instances
+
+NUM_HAPTIC = 64  # samples of the haptic trace
+EPISODE_TIME = 1.15  # s
+SUCCESS_LIFT = 0.5 * actions.LIFT  # m the item's centre must rise
+INACTIVE_SIZE = 1e-4  # m, size of the food geoms of the other shape classes
+ADVANCE_SPEED = 2e-3  # m/s, scale of the "tines advancing into the food" switch
+
+
+class SimParams(NamedTuple):
+    """Non-structural simulation settings closed over by an attempt."""
+
+    backgrounds: dict  # scene.background_arrays(...) (numpy [3, ...])
+    noise: actions.NoiseScale = actions.NoiseScale()
+    episode_time: float = EPISODE_TIME
+
+
+class Outcome(NamedTuple):
+    """Result of one attempt."""
+
+    success: jax.Array  # [] bool
+    valid: jax.Array  # [] bool, False when the physics produced NaN
+    peak_axial_force: jax.Array  # [] float32 N
+    embedded_depth: jax.Array  # [] float32 m, max embedded tine length
+    insertion_slip: jax.Array  # [] float32 m, item travel on the plate while inserting
+    haptic: jax.Array  # [NUM_HAPTIC, 6] float32 tine wrench on the fork (fork frame)
+    final_height: jax.Array  # [] float32 m, rise of the item's centre at the end
+    lateral_slip: jax.Array  # [] float32 m, lateral tine travel through the flesh
+
+
+class _Carry(NamedTuple):
+    data: mjx.Data
+    q_ref: jax.Array  # [6] IK reference joints (unused in fork mode)
+    lateral_slip: jax.Array  # [] m, lateral tine travel through the flesh
+    peak_axial: jax.Array
+    depth: jax.Array
+    slip: jax.Array
+    nan: jax.Array  # [] bool
+    t: jax.Array  # [] s
+
+
+def steps_per_sample(dt: float, episode_time: float = EPISODE_TIME) -> int:
+    """Physics steps between haptic samples (the episode is NUM_HAPTIC of them)."""
+    return max(1, int(round(episode_time / (NUM_HAPTIC * dt))))
+
+
+def _mass_inertia(shape, half, density):
+    a, b, c = half[0], half[1], half[2]
+    radius, hl = b, jnp.maximum(a - b, 0.0)
+    vol = jnp.stack(
+        [
+            4.0 / 3.0 * math.pi * a * b * c,
+            8.0 * a * b * c,
+            math.pi * radius**2 * 2.0 * hl + 4.0 / 3.0 * math.pi * radius**3,
+        ]
+    )[shape]
+    mass = density * vol
+    ell = mass / 5.0 * jnp.stack([b * b + c * c, a * a + c * c, a * a + b * b])
+    box = mass / 3.0 * jnp.stack([b * b + c * c, a * a + c * c, a * a + b * b])
+    cyl_t = mass * (3.0 * radius**2 + 4.0 * a * a) / 12.0
+    cyl = jnp.stack([mass * radius**2 / 2.0, cyl_t, cyl_t])
+    return mass, jnp.stack([ell, box, cyl])[shape]
+
+
+def _extent(shape, half, u_local):
+    """Support distance of the item's footprint along the horizontal unit u."""
+    ell = jnp.sqrt((half[0] * u_local[0]) ** 2 + (half[1] * u_local[1]) ** 2)
+    flat = half[0] * jnp.abs(u_local[0]) + half[1] * jnp.abs(u_local[1])
+    return jnp.where(shape == 0, ell, flat)
+
+
+def _instance_model(scn: scene_lib.Scene, bgs: dict, inst: Instances, p: actions.Plan):
+    """Model with the item, background and rotation sites of one attempt."""
+    m = scn.model
+    shape, half = inst.shape, inst.half_size
+    tiny = jnp.full((3,), INACTIVE_SIZE)
+    capsule = jnp.stack([half[1], jnp.maximum(half[0] - half[1], INACTIVE_SIZE), 0.0])
+    sizes = [half, half, capsule]
+    geom_size = m.geom_size
+    fric = inst.friction * jnp.asarray(bgs["friction_scale"])[inst.background]
+    geom_friction = m.geom_friction
+    solref = jnp.asarray(bgs["solref"])[inst.background]
+    solimp = jnp.asarray(bgs["solimp"])[inst.background]
+    geom_solref, geom_solimp = m.geom_solref, m.geom_solimp
+    for k, g in enumerate(scn.food_geoms):
+        geom_size = geom_size.at[g].set(jnp.where(shape == k, sizes[k], tiny))
+        geom_friction = geom_friction.at[g, 0].set(fric)
+    for g in (*scn.food_geoms, scn.floor_geom):
+        geom_solref = geom_solref.at[g].set(solref)
+        geom_solimp = geom_solimp.at[g, :3].set(solimp)
+    # the rim: a vertical plane on the side the tilted tines push towards
+    cy, sy = jnp.cos(inst.yaw), jnp.sin(inst.yaw)
+    u = p.push_dir
+    u_local = jnp.stack([cy * u[0] + sy * u[1], -sy * u[0] + cy * u[1]])
+    reach = _extent(shape, half, u_local) + inst.wall_gap
+    has_wall = jnp.asarray(bgs["wall"])[inst.background]
+    wall_pos = jnp.concatenate([inst.xy + reach * u[:2], jnp.array([0.03])])
+    # without a rim the (infinite) plane waits far behind, still facing the item
+    far = jnp.concatenate([inst.xy + scene_lib.PARK * u[:2], jnp.array([0.03])])
+    wall_pos = jnp.where(has_wall, wall_pos, far)
+    h = math.sqrt(0.5)  # quaternion turning the plane's normal (+z) to -u
+    wall_quat = jnp.stack([jnp.asarray(h), h * u[1], -h * u[0], jnp.asarray(0.0)])
+    mass, inertia = _mass_inertia(shape, half, inst.density)
+    b = scn.food_body
+    invw = m.body_invweight0.at[b].set(
+        m.body_invweight0[b] * jnp.stack([m.body_mass[b] / mass, 3e-6 / jnp.mean(inertia)])
+    )
+    # rotation-tendon sites along the fork's x and y axes, in the food frame
+    food_rot = jnp.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    ex, ey = food_rot.T @ p.rot[:, 0], food_rot.T @ p.rot[:, 1]
+    site_pos = m.site_pos
+    for sid, v in zip(scn.food_sites, (ex, -ex, ey, -ey)):
+        site_pos = site_pos.at[sid].set(tines.ROT_LEVER * v)
+    return m.tree_replace(
+        {
+            "geom_size": geom_size,
+            "geom_friction": geom_friction,
+            "geom_solref": geom_solref,
+            "geom_solimp": geom_solimp,
+            "geom_pos": m.geom_pos.at[scn.wall_geom].set(wall_pos),
+            "geom_quat": m.geom_quat.at[scn.wall_geom].set(wall_quat),
+            "body_mass": m.body_mass.at[b].set(mass),
+            "body_inertia": m.body_inertia.at[b].set(inertia),
+            "body_invweight0": invw,
+            "site_pos": site_pos,
+        }
+    )
+
+
+def _mjx(fn, *args):
+    """Calls an MJX function with the numpy promotion rules it was written for."""
+    with jax.numpy_rank_promotion("allow"), jax.numpy_dtype_promotion("standard"):
+        return fn(*args)
+
+
+def make_attempt(scn: scene_lib.Scene, params: SimParams):
+    """Builds the single-attempt function for a scene.
+
+    Args:
+      scn: the compiled scene (its fork mode is a structural choice).
+      params: backgrounds, execution-noise scale and episode length.
+
+    Returns:
+      attempt(key, instance, action) -> Outcome, where key is a PRNG key
+      (execution noise), instance an unbatched Instances (see
+      randomize.take) and action an int32 [] action index.
+    """
+    dt = float(scn.spec.dt)
+    inner = steps_per_sample(dt, params.episode_time)
+    arm_mode = scn.spec.mode == "arm"
+    ten = jnp.asarray(scn.tendons)
+    fq, fd = scn.food_qadr, scn.food_dadr
+    row = scn.efc_tendon
+    moment = jnp.array([1.0, 1.0, 1.0] + [2.0 * tines.ROT_LEVER] * 3)
+
+    def attempt(key: jax.Array, inst: Instances, action: jax.Array) -> Outcome:
+        noise = actions.sample_noise(key, params.noise)
+        z0 = inst.half_size[2]
+        p = actions.plan(action, inst.xy, inst.yaw, 2.0 * z0, 2.0 * z0, noise)
+        m = _instance_model(scn, params.backgrounds, inst, p)
+        d = _mjx(mjx.make_data, m)
+        yaw_q = jnp.stack([jnp.cos(inst.yaw / 2), 0.0 * inst.yaw, 0.0 * inst.yaw,
+                           jnp.sin(inst.yaw / 2)])
+        food0 = jnp.concatenate([inst.xy, z0[None]])
+        qpos = d.qpos.at[fq : fq + 3].set(food0).at[fq + 3 : fq + 7].set(yaw_q)
+        if arm_mode:
+            q0 = arm.inverse_kinematics(p.start, p.rot)
+            qpos = qpos.at[:6].set(q0)
+            d = d.replace(qpos=qpos, ctrl=jnp.concatenate([q0, jnp.zeros(6)]))
+        else:
+            q0 = jnp.zeros(6)
+            kq = scn.fork_qadr
+            qpos = qpos.at[kq : kq + 3].set(p.start).at[kq + 3 : kq + 7].set(p.quat)
+            d = d.replace(
+                qpos=qpos,
+                mocap_pos=d.mocap_pos.at[scn.mocap].set(p.start),
+                mocap_quat=d.mocap_quat.at[scn.mocap].set(p.quat),
+            )
+        d = _mjx(mjx.forward, m, d)
+        insert_end = p.insert_time + actions.PAUSE
+
+        def step(c: _Carry, _):
+            d = c.data
+            lengths, tip_in = tines.embedded_lengths(
+                inst.shape, inst.half_size, d.xpos[scn.fork_body], d.xmat[scn.fork_body],
+                d.xpos[scn.food_body], d.xmat[scn.food_body],
+            )
+            vel = d.ten_velocity[ten]
+            force = d.efc_force[row : row + 6]
+            # 0 at rest (no cutting resistance while merely holding), 1 once the
+            # tines advance faster than 2 * ADVANCE_SPEED
+            advancing = jnp.clip(-vel[0] / ADVANCE_SPEED - 1.0, 0.0, 1.0)
+            damage = jnp.clip(c.lateral_slip / inst.tine.damage_len, 0.0, 1.0)
+            lateral_load = jnp.sqrt(force[1] ** 2 + force[2] ** 2)
+            caps = tines.limits(inst.tine, lengths, tip_in, advancing, lateral_load, damage)
+            m_t = m.tree_replace({"tendon_frictionloss": m.tendon_frictionloss.at[ten].set(caps)})
+            pos, _ = actions.target(p, c.t + dt)
+            q_ref = c.q_ref
+            if arm_mode:
+                dq = arm.ik_step(q_ref, pos, p.rot)
+                q_ref = q_ref + dq
+                d = d.replace(ctrl=jnp.concatenate([q_ref, dq / dt]))
+            else:
+                d = d.replace(mocap_pos=d.mocap_pos.at[scn.mocap].set(pos))
+            d = _mjx(mjx.step, m_t, d)
+            total = jnp.sum(lengths)
+            lat_rate = jnp.where(total > 0.0, jnp.sqrt(vel[1] ** 2 + vel[2] ** 2), 0.0)
+            food = d.qpos[fq : fq + 3]
+            moved = jnp.linalg.norm(food[:2] - inst.xy)
+            bad = jnp.any(jnp.isnan(d.qpos)) | jnp.any(jnp.isnan(d.qvel))
+            new = _Carry(
+                data=d,
+                q_ref=q_ref,
+                lateral_slip=c.lateral_slip + lat_rate * dt,
+                peak_axial=jnp.maximum(c.peak_axial, jnp.abs(force[0])),
+                depth=jnp.maximum(c.depth, jnp.max(lengths)),
+                slip=jnp.where(c.t < insert_end, jnp.maximum(c.slip, moved), c.slip),
+                nan=c.nan | bad,
+                t=c.t + dt,
+            )
+            return new, force * moment
+
+        def sample(c: _Carry, _):
+            c, wrench = jax.lax.scan(step, c, None, length=inner)
+            return c, jnp.mean(wrench, axis=0)
+
+        zero = jnp.zeros(())
+        carry = _Carry(d, q0, zero, zero, zero, zero, jnp.zeros((), bool), zero)
+        carry, haptic = jax.lax.scan(sample, carry, None, length=NUM_HAPTIC)
+        d = carry.data
+        lengths, _ = tines.embedded_lengths(
+            inst.shape, inst.half_size, d.xpos[scn.fork_body], d.xmat[scn.fork_body],
+            d.xpos[scn.food_body], d.xmat[scn.food_body],
+        )
+        rise = d.qpos[fq + 2] - z0
+        valid = ~carry.nan
+        success = valid & (rise > SUCCESS_LIFT) & (jnp.sum(lengths) > 0.0)
+        clean = lambda x: jnp.where(valid, x, 0.0)  # noqa: E731
+        return Outcome(
+            success=success,
+            valid=valid,
+            peak_axial_force=clean(carry.peak_axial),
+            embedded_depth=clean(carry.depth),
+            insertion_slip=clean(carry.slip),
+            haptic=jnp.where(valid, haptic, 0.0),
+            final_height=clean(rise),
+            lateral_slip=clean(carry.lateral_slip),
+        )
+
+    return attempt
