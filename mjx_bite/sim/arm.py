@@ -22,7 +22,7 @@ D1 = 0.2755
 D2 = 0.41
 L_FOREARM = 0.2073 + 2 * 0.0741
 L_TOOL = 0.16 + 0.12
-BASE_POS = (-0.45, -0.10, 0.0)  # arm base on the table beside the plate
+BASE_POS = (-0.55, -0.10, -0.05)  # arm base beside the table, keeps the wrist bent
 NUM_JOINTS = 6
 # joint-space servo gains (position kp in N m/rad, velocity kv in N m s/rad)
 KP = (3000.0, 3000.0, 2000.0, 300.0, 300.0, 150.0)
@@ -156,6 +156,7 @@ def arm_xml(fork_contents: str) -> str:
         <geom type="capsule" fromto="0 0 0 0 0 {D2}" size="0.035" {vis}/>
         <body name="arm_fore" pos="0 0 {D2}" gravcomp="1">
           {joint(3, "0 1 0")}
+          {link.format(c=0.0, m=0.1, i=0.0005)}
           <body name="arm_fore_roll" gravcomp="1">
             {joint(4, "0 0 1")}
             {link.format(c=L_FOREARM / 2, m=0.6, i=0.006)}
