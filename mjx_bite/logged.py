@@ -57,7 +57,11 @@ def _as_numeric(name: str, values: np.ndarray) -> np.ndarray:
     flat = values.reshape(-1).astype(str)
     out = pd.to_numeric(pd.Series(flat), errors="coerce").to_numpy(dtype=np.float64)
     # "nan"/"inf" parse as numbers; check_logged rejects them as non-finite.
-    named = np.isin(np.char.lower(np.char.strip(flat)), ["nan", "inf", "+inf", "-inf"])
+    named = np.zeros(flat.shape, bool)
+    cand = np.flatnonzero(np.isnan(out))
+    named[cand] = np.isin(
+        np.char.lower(np.char.strip(flat[cand])), ["nan", "+nan", "-nan"]
+    )
     bad = np.isnan(out) & ~named
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
@@ -160,7 +164,9 @@ def _x_columns(columns: list[str]) -> list[str]:
 
 def _load_csv(path: pathlib.Path) -> LoggedData:
     try:
-        df = pd.read_csv(path, dtype=str, keep_default_na=False)
+        # Numbers parse in C; a column with a bad cell stays object dtype and
+        # _as_numeric names the cell.
+        df = pd.read_csv(path, dtype={"food": str}, na_filter=False)
     except pd.errors.EmptyDataError:
         raise ValueError(f"{path}: file is empty (no header)") from None
     with open(path, newline="", encoding="utf-8") as f:
@@ -176,12 +182,11 @@ def _load_csv(path: pathlib.Path) -> LoggedData:
     if extra:
         raise ValueError(f"{path}: unexpected columns {extra}")
     xcols = _x_columns(list(df.columns))
-    x = df[xcols].to_numpy(dtype=str) if xcols else np.zeros((len(df), 0), np.float32)
-    if xcols:
-        # Name the offending x column itself, not just "x".
-        for c in xcols:
-            _as_numeric(c, df[c].to_numpy(dtype=str))
-    return LoggedData(*(df[c].to_numpy(dtype=str) for c in _SCALAR_COLUMNS), x=x)
+    x = np.zeros((len(df), len(xcols)), np.float64)
+    for j, c in enumerate(xcols):  # per column, so an error names x<j>
+        x[:, j] = _as_numeric(c, df[c].to_numpy())
+    food = df["food"].to_numpy(dtype=str)
+    return LoggedData(food, *(df[c].to_numpy() for c in _SCALAR_COLUMNS[1:]), x=x)
 
 
 def _load_npz(path: pathlib.Path) -> LoggedData:
@@ -232,16 +237,21 @@ def save_logged(
 ) -> None:
     """Validates `data` and writes it atomically as .csv or .npz (by suffix).
 
-    CSV floats are written with 9 significant digits, which round-trips float32.
+    CSV floats are written as the shortest text that reads back as the same float32.
     """
     path = pathlib.Path(path)
     data = check_logged(data, num_arms=num_arms)
     suffix = path.suffix.lower()
     if suffix == ".csv":
-        df = pd.DataFrame({c: getattr(data, c) for c in _SCALAR_COLUMNS})
-        for j in range(data.x.shape[1]):
-            df[f"x{j}"] = data.x[:, j]
-        payload = df.to_csv(index=False, float_format="%.9g").encode("utf-8")
+        df = pd.concat(
+            [
+                pd.DataFrame({c: getattr(data, c) for c in _SCALAR_COLUMNS}),
+                pd.DataFrame(data.x, columns=[f"x{j}" for j in range(data.x.shape[1])]),
+            ],
+            axis=1,
+        )
+        # float32 columns print their shortest round-tripping repr.
+        payload = df.to_csv(index=False).encode("utf-8")
     elif suffix == ".npz":
         buf = io.BytesIO()
         np.savez(buf, **data._asdict())
