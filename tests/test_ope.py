@@ -74,6 +74,46 @@ def test_dr_on_imputed_vectors_is_mean_of_dr_imputation():
     )
 
 
+def test_matches_recorded_open_bandit_pipeline_values():
+    # Values printed by obp 0.5.5's DirectMethod, InverseProbabilityWeighting and
+    # DoublyRobust .estimate_policy_value on these inputs (action_dist = pi[:, :, None],
+    # estimated_rewards_by_reg_model = q[:, :, None]); kept so CI compares without obp.
+    inputs = dict(
+        actions=np.array([0, 1, 2, 0, 1, 2, 1]),
+        losses=np.array([1.0, 0, 1, 1, 0, 0, 1]),
+        propensities=np.array([0.2, 0.5, 0.3, 0.9, 0.1, 0.25, 0.6]),
+        target_probs=np.array(
+            [
+                [0.2, 0.3, 0.5],
+                [0.6, 0.2, 0.2],
+                [1, 0, 0],
+                [0.1, 0.1, 0.8],
+                [1 / 3, 1 / 3, 1 / 3],
+                [0, 0.5, 0.5],
+                [0.7, 0.2, 0.1],
+            ]
+        ),
+        loss_hat=np.array(
+            [
+                [0.1, 0.5, 0.9],
+                [0.4, 0.4, 0.2],
+                [0.0, 1.0, 0.3],
+                [0.8, 0.6, 0.5],
+                [0.25, 0.75, 0.5],
+                [0.3, 0.2, 0.1],
+                [0.9, 0.05, 0.45],
+            ]
+        ),
+    )
+    recorded = {
+        "dm": 0.40785714285714286,
+        "ips": 0.20634920634920637,
+        "dr": 0.17626984126984133,
+    }
+    for method, want in recorded.items():
+        assert ope.estimate(method, **inputs) == pytest.approx(want, abs=1e-12), method
+
+
 def test_matches_open_bandit_pipeline():
     estimators = pytest.importorskip(
         "obp.ope.estimators",
@@ -169,25 +209,43 @@ def _herding_truth(num_per_food: int = 40, k: int = 6):
 
 
 def test_study_rep_matches_estimate():
+    # One repetition of the study equals the numpy estimators on the same dataset.
     mean_loss, food, target = _herding_truth()
+    n, k = mean_loss.shape
+    key = jax.random.key(5)
     values, err = ope._one_rep(
-        jax.random.key(5),
+        key,
         jnp.asarray(mean_loss),
         jnp.asarray(food, jnp.int32),
         jnp.asarray(target, jnp.float32),
         2,
     )
-    # Rebuild the same logged dataset from the imputation errors.
-    dm = np.asarray(err[0]) + mean_loss
-    dr = np.asarray(err[1]) + mean_loss
-    touched = ~np.isclose(dr, dm, atol=1e-6)
-    assert (touched.sum(1) <= 1).all()
-    for j, name in enumerate(ope.METHODS):
-        if name == "ips":
-            continue
-        q = dm if name == "dm" else dr
-        want = (target * q).sum(1).mean()
-        np.testing.assert_allclose(values[j], want, rtol=1e-5)
+    key_action, key_loss = jax.random.split(key)  # the draws _one_rep makes
+    action = np.asarray(jax.random.randint(key_action, (n,), 0, k))
+    loss = np.asarray(
+        jax.random.bernoulli(key_loss, jnp.asarray(mean_loss[np.arange(n), action]))
+    )
+    data = logged.LoggedData(
+        food=np.array(["a", "b"])[food],
+        action=action,
+        loss=loss.astype(np.float32),
+        propensity=np.full(n, 1 / k, np.float32),
+        x=np.zeros((n, 0), np.float32),
+    )
+    dm = logged.impute_dm(data)
+    np.testing.assert_allclose(np.asarray(err[0]) + mean_loss, dm, atol=1e-5)
+    np.testing.assert_allclose(
+        np.asarray(err[1]) + mean_loss, logged.impute_dr(data), atol=1e-5
+    )
+    inputs = dict(
+        actions=data.action,
+        losses=data.loss,
+        propensities=data.propensity,
+        target_probs=target,
+        loss_hat=dm,
+    )
+    want = [ope.estimate(m, **inputs) for m in ope.METHODS]
+    np.testing.assert_allclose(values, want, atol=1e-5)
 
 
 def test_study_unbiased_ips_dr_and_biased_dm():
@@ -225,3 +283,31 @@ def test_study_validation():
         ope.bias_variance(jax.random.key(0), mean_loss, food, target * 2, (10,))
     with pytest.raises(ValueError, match="food"):
         ope.bias_variance(jax.random.key(0), mean_loss, food[:3], target, (10,))
+
+
+def test_ips_dr_unbiased_under_nonuniform_logging():
+    # Conditional on the rows, IPS and DR (with any fixed loss model, here a wrong
+    # one) are unbiased for the target's true expected loss; DM with that model is not.
+    n, k = 20000, 4
+    rng = np.random.default_rng(7)
+    mean_loss = rng.uniform(0.1, 0.9, size=(n, k))
+    logging = rng.dirichlet(np.full(k, 2.0), size=n) * 0.9 + 0.1 / k
+    target = rng.dirichlet(np.full(k, 0.5), size=n)
+    data = logged.generate_logged(
+        jax.random.key(3), mean_loss, np.zeros((n, 1)), np.array(["a"] * n), logging
+    )
+    truth = (target * mean_loss).sum(1).mean()
+    wrong = np.full((n, k), 0.2)
+    inputs = dict(
+        actions=data.action,
+        losses=data.loss,
+        propensities=data.propensity,
+        target_probs=target,
+        loss_hat=wrong,
+    )
+    for method in ("ips", "dr"):
+        terms = ope.round_estimates(method, **inputs)
+        se = terms.std() / np.sqrt(n)
+        assert abs(ope.estimate(method, **inputs) - truth) < 4 * se, method
+    dm_error = ope.estimate("dm", **inputs) - truth
+    assert abs(dm_error) > 0.1
