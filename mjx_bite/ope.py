@@ -281,27 +281,11 @@ def bias_variance(
         raise ValueError("mean_loss must lie in [0, 1]")
     if not np.allclose(target_probs.sum(1), 1.0, atol=1e-5) or (target_probs < 0).any():
         raise ValueError("target_probs rows must be probability vectors")
-    if min(sizes) < 1 or num_reps < 2 or chunk < 1:
+    if not sizes or min(sizes) < 1 or num_reps < 2 or chunk < 1:
         raise ValueError("sizes must be >= 1, num_reps >= 2, chunk >= 1")
     names, food_id = np.unique(np.asarray(food), return_inverse=True)
     num_chunks = -(-num_reps // chunk)
-    reps = num_chunks * chunk
-    cols: dict[str, list] = {
-        c: []
-        for c in (
-            "n",
-            "estimator",
-            "num_reps",
-            "true_value",
-            "mean",
-            "bias",
-            "bias_se",
-            "sd",
-            "rmse",
-            "vec_bias_rms",
-            "vec_sd",
-        )
-    }
+    rows_out = []
     for n in sizes:  # structural: each size is its own shape
         key_rows, key_reps = jax.random.split(jax.random.fold_in(key, n))
         rows = np.asarray(jax.random.randint(key_rows, (n,), 0, n_inst))
@@ -317,16 +301,25 @@ def bias_variance(
                 chunk,
             )
         )
-        values = values.astype(np.float64)
         truth = float((pi.astype(np.float64) * mu).sum(1).mean())
-        mean_err = moments.total.astype(np.float64) / reps  # [2, n, K]
-        var_err = (moments.total_sq / reps - mean_err**2) * reps / (reps - 1)
-        bias_sq = np.maximum((mean_err**2 - var_err / reps).mean((1, 2)), 0.0)
-        vec = {"dm": 0, "dr": 1}
-        for j, name in enumerate(METHODS):
-            v = values[:, j]
-            m = vec.get(name)
-            row = dict(
+        rows_out += _summarise(n, truth, values.astype(np.float64), moments)
+    return {c: np.asarray([r[c] for r in rows_out]) for c in rows_out[0]}
+
+
+def _summarise(n: int, truth: float, values: np.ndarray, moments: _Moments) -> list:
+    """Rows of `bias_variance` for one size from values [R, 3] and error moments."""
+    reps = values.shape[0]
+    mean_err = moments.total.astype(np.float64) / reps  # [2, n, K]
+    var_err = (moments.total_sq / reps - mean_err**2) * reps / (reps - 1)
+    # E[mean_err^2] = bias^2 + var / R: subtract the Monte Carlo part.
+    bias_sq = np.maximum((mean_err**2 - var_err / reps).mean((1, 2)), 0.0)
+    vec = {"dm": 0, "dr": 1}
+    out = []
+    for j, name in enumerate(METHODS):
+        v = values[:, j]
+        m = vec.get(name)
+        out.append(
+            dict(
                 n=n,
                 estimator=name,
                 num_reps=reps,
@@ -339,6 +332,5 @@ def bias_variance(
                 vec_bias_rms=np.nan if m is None else np.sqrt(bias_sq[m]),
                 vec_sd=np.nan if m is None else np.sqrt(var_err[m].mean()),
             )
-            for c, x in row.items():
-                cols[c].append(x)
-    return {c: np.asarray(x) for c, x in cols.items()}
+        )
+    return out

@@ -95,6 +95,8 @@ def plot(df: pd.DataFrame) -> bytes:
         for est, color in (("dm", "C0"), ("ips", "C1"), ("dr", "C2")):
             d = df[(df.target == target) & (df.estimator == est)]
             label = f"{est.upper()} ({target} target)"
+            if target == "food" and est == "dr":
+                label += ", = DM"  # in-sample per-food model: the correction is 0
             axes[0].plot(d.n, d.bias.abs(), style, color=color, marker="o", label=label)
             axes[1].plot(d.n, d.sd, style, color=color, marker="o", label=label)
             if est != "ips" and target == "instance":
