@@ -72,6 +72,11 @@ def _as_numeric(name: str, values: np.ndarray) -> np.ndarray:
     return out.reshape(values.shape)
 
 
+def _to_float32(v: np.ndarray) -> np.ndarray:
+    with np.errstate(over="ignore"):  # overflow becomes inf, reported by the caller
+        return v.astype(np.float32)
+
+
 def check_logged(data: LoggedData, num_arms: int = NUM_ARMS) -> LoggedData:
     """Validates a dataset and casts it to the documented dtypes.
 
@@ -106,6 +111,8 @@ def check_logged(data: LoggedData, num_arms: int = NUM_ARMS) -> LoggedData:
                 f"column {name!r} has shape {v.shape}, expected [{n}] like food"
             )
         v = _as_numeric(name, v)
+        if name != "action":  # stored as float32: check after the cast (overflow)
+            v = _to_float32(v)
         bad = ~np.isfinite(v)
         if bad.any():
             raise ValueError(f"column {name!r} is NaN or inf at {_first_bad(bad)}")
@@ -113,7 +120,7 @@ def check_logged(data: LoggedData, num_arms: int = NUM_ARMS) -> LoggedData:
     x = np.asarray(data.x)
     if x.ndim != 2 or x.shape[0] != n:
         raise ValueError(f"x has shape {x.shape}, expected [{n}, d] like food")
-    x = _as_numeric("x", x)
+    x = _to_float32(_as_numeric("x", x))
     if not np.isfinite(x).all():
         bad_rows = ~np.isfinite(x).all(axis=1)
         col = int(np.flatnonzero(~np.isfinite(x[np.flatnonzero(bad_rows)[0]]))[0])
@@ -138,9 +145,9 @@ def check_logged(data: LoggedData, num_arms: int = NUM_ARMS) -> LoggedData:
     return LoggedData(
         food=food,
         action=action.astype(np.int32),
-        loss=cols["loss"].astype(np.float32),
-        propensity=p.astype(np.float32),
-        x=x.astype(np.float32),
+        loss=cols["loss"],
+        propensity=p,
+        x=x,
     )
 
 

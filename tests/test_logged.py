@@ -118,6 +118,8 @@ def test_npz_validation(tmp_path):
             "'loss' is NaN or inf at row 1",
         ),
         ({**good, "food": np.array([1, 2, 3, 4])}, "food must be strings"),
+        ({**good, "x": np.full((4, 2), 1e39)}, "'x0' is NaN or inf at row 0"),
+        ({**good, "propensity": np.array([0.5, 1e-50, 0.5, 0.5])}, "at row 1"),
         ({**good, "food": good["food"][:0], "action": good["action"][:0]}, "no rows"),
         ({**good, "action": good["action"].astype(object)}, "without pickle"),
     ]
