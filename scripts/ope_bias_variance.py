@@ -102,7 +102,7 @@ def plot(df: pd.DataFrame) -> bytes:
             if est != "ips" and target == "instance":
                 axes[2].plot(
                     d.n,
-                    d.vec_bias_rms,
+                    d.vec_bias_rms.where(d.vec_bias_rms > 0),  # 0: within noise
                     "-",
                     color=color,
                     marker="o",
@@ -118,6 +118,8 @@ def plot(df: pd.DataFrame) -> bytes:
                 )
     d = df[(df.target == "instance") & (df.estimator == "dr")]
     axes[0].plot(d.n, 2 * d.bias_se, color="grey", lw=0.8, label="2 x Monte Carlo se")
+    mc = d.vec_sd / np.sqrt(d.num_reps)  # below this a per-entry bias is unresolved
+    axes[2].plot(d.n, mc, color="grey", lw=0.8, label="DR per-entry Monte Carlo se")
     titles = ("|bias| of policy value", "sd of policy value", "imputed loss vectors")
     for ax, title in zip(axes, titles, strict=True):
         ax.set(xscale="log", yscale="log", xlabel="logged rows n", title=title)
