@@ -1,4 +1,4 @@
-"""Bandit environments over a simulated outcome table (and, later, logged data).
+"""Bandit environments over a simulated outcome table or a logged dataset.
 
 These sit above the bandit core: they may know about outcome tables and contexts,
 the core only sees the Env functions and a params pytree.
@@ -6,14 +6,18 @@ the core only sees the Env functions and a params pytree.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_bite.logged import LoggedData, check_logged, impute_dm, impute_dr
 from mjx_bite.run import Env, Round
+
+IMPUTATIONS = ("dr", "dm")
 
 
 class TableParams(NamedTuple):
@@ -135,3 +139,112 @@ def make_table_env(dim: int, num_arms: int = 6) -> Env:
         return 1.0 - params.success[rnd.info, action, seed].astype(jnp.float32)
 
     return Env(num_arms, dim, reset, observe, loss)
+
+
+class LoggedParams(NamedTuple):
+    """Arrays of a LoggedEnv. n logged rows, K arms, d context width."""
+
+    features: jax.Array  # [n, d] float32 context of each row
+    imputed: jax.Array  # [n, K] float32 imputed full loss vector of each row
+    food: jax.Array  # [n] int32 food index of each row (index into sorted names)
+
+
+def logged_params(
+    data: LoggedData, imputation: str = "dr", num_arms: int = 6
+) -> LoggedParams:
+    """Imputes a full loss vector per logged row, as the published simulator did.
+
+    Args:
+      data: a logged dataset of n rows (validated with `check_logged`).
+      imputation: "dr" (doubly robust, the published simulator) or "dm" (per-food
+        direct method).
+      num_arms: K.
+
+    Returns:
+      LoggedParams; mean_loss and the realised loss of a round are both the imputed
+      vector, so pseudo-regret is measured against the imputed best action.
+    """
+    if imputation not in IMPUTATIONS:
+        raise ValueError(f"imputation must be one of {IMPUTATIONS}, got {imputation!r}")
+    data = check_logged(data, num_arms=num_arms)
+    impute = impute_dr if imputation == "dr" else impute_dm
+    vectors = impute(data, num_arms=num_arms)
+    _, food_id = np.unique(data.food, return_inverse=True)
+    return LoggedParams(
+        jnp.asarray(data.x, jnp.float32),
+        jnp.asarray(vectors, jnp.float32),
+        jnp.asarray(food_id, jnp.int32),
+    )
+
+
+def make_logged_env(dim: int, num_arms: int = 6, horizon: int | None = None) -> Env:
+    """Replays logged rows without replacement: one permutation per run.
+
+    reset draws a permutation of the n rows from its key; round t shows row perm[t],
+    its context and imputed loss vector; the loss of the chosen action is its
+    imputed entry (deterministic given the row).
+
+    Args:
+      dim: context width d (must equal the data's).
+      num_arms: K.
+      horizon: the run's T; when given, reset checks T <= n while tracing (a clear
+        ValueError before compile). Without it rows repeat cyclically after n rounds.
+
+    Returns:
+      An Env whose state is the permutation [n] int32.
+    """
+
+    def reset(key, params: LoggedParams):
+        n, d = params.features.shape
+        k = params.imputed.shape[1]
+        if d != dim or k != num_arms:
+            raise ValueError(
+                f"logged data has d={d}, K={k} but the env was made with "
+                f"d={dim}, K={num_arms}"
+            )
+        if horizon is not None and horizon > n:
+            raise ValueError(
+                f"horizon {horizon} exceeds the {n} logged rows (rows are drawn "
+                "without replacement)"
+            )
+        return jax.random.permutation(key, n).astype(jnp.int32)
+
+    def observe(key, params: LoggedParams, perm, t):
+        del key
+        row = perm[t % perm.shape[0]]
+        return Round(params.features[row], params.imputed[row], row)
+
+    def loss(key, params: LoggedParams, perm, rnd: Round, action):
+        del key, perm
+        return params.imputed[rnd.info, action]
+
+    return Env(num_arms, dim, reset, observe, loss)
+
+
+def build_logged(
+    env_cfg: Any, dim: int, num_arms: int, cache_dir, horizon: int | None = None
+) -> tuple[Env, LoggedParams, None]:
+    """ENV_BUILDERS entry "logged": env_cfg.path (.csv/.npz), env_cfg.imputation.
+
+    env_cfg may also carry `horizon` (checked against the number of rows).
+    """
+    del cache_dir
+    from mjx_bite.logged import load_logged
+
+    path = os.path.expanduser(str(env_cfg.path))
+    data = load_logged(path, num_arms=num_arms)
+    params = logged_params(data, str(env_cfg.get("imputation", "dr")), num_arms)
+    horizon = horizon if horizon is not None else env_cfg.get("horizon", None)
+    n = int(params.features.shape[0])
+    if horizon is not None and int(horizon) > n:
+        raise ValueError(
+            f"{path}: horizon {int(horizon)} exceeds the {n} logged rows (rows are "
+            "drawn without replacement)"
+        )
+    if int(params.features.shape[1]) != dim:
+        raise ValueError(
+            f"{path}: logged contexts have d={int(params.features.shape[1])}, "
+            f"but dim={dim} was asked for"
+        )
+    env = make_logged_env(dim, num_arms, None if horizon is None else int(horizon))
+    return env, params, None
