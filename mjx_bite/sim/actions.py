@@ -78,13 +78,17 @@ def sample_noise(key: jax.Array, scale: NoiseScale = NoiseScale()) -> ExecNoise:
 def _rot_z(a: jax.Array) -> jax.Array:
     c, s = jnp.cos(a), jnp.sin(a)
     z, o = jnp.zeros_like(a), jnp.ones_like(a)
-    return jnp.stack([jnp.stack([c, -s, z]), jnp.stack([s, c, z]), jnp.stack([z, z, o])])
+    return jnp.stack(
+        [jnp.stack([c, -s, z]), jnp.stack([s, c, z]), jnp.stack([z, z, o])]
+    )
 
 
 def _rot_x(a: jax.Array) -> jax.Array:
     c, s = jnp.cos(a), jnp.sin(a)
     z, o = jnp.zeros_like(a), jnp.ones_like(a)
-    return jnp.stack([jnp.stack([o, z, z]), jnp.stack([z, c, -s]), jnp.stack([z, s, c])])
+    return jnp.stack(
+        [jnp.stack([o, z, z]), jnp.stack([z, c, -s]), jnp.stack([z, s, c])]
+    )
 
 
 def fork_rotation(heading: jax.Array, tilt: jax.Array) -> jax.Array:
@@ -131,9 +135,7 @@ def plan(
     heading = yaw + jnp.where(roll == 1, jnp.pi / 2, 0.0) + noise.roll
     rot = fork_rotation(heading, tilt)
     axis = rot[:, 2]
-    depth = jnp.minimum(
-        DEPTH_FRACTION * height + noise.depth, height - MIN_FLOOR_GAP
-    )
+    depth = jnp.minimum(DEPTH_FRACTION * height + noise.depth, height - MIN_FLOOR_GAP)
     depth = jnp.clip(depth, 0.001, MAX_TINE_DEPTH * 0.025 * jnp.cos(tilt))
     end = jnp.concatenate([xy + noise.xy, (top - depth)[None]])
     direction = jnp.where(along_tines, axis, jnp.array([0.0, 0.0, -1.0]))
@@ -141,7 +143,11 @@ def plan(
     start = end - direction * dist
     push = jnp.stack([jnp.cos(heading), jnp.sin(heading), jnp.zeros_like(heading)])
     return Plan(
-        rot=rot, quat=fork_quat(heading, tilt), start=start, end=end, insert_time=dist / INSERT_SPEED,
+        rot=rot,
+        quat=fork_quat(heading, tilt),
+        start=start,
+        end=end,
+        insert_time=dist / INSERT_SPEED,
         push_dir=push,
     )
 

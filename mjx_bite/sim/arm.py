@@ -5,7 +5,7 @@ a Kinova JACO 2: base-to-shoulder 0.2755 m, upper arm 0.41 m, forearm plus the
 two wrist offsets 0.2073 + 2 * 0.0741 m, hand plus fork to the tine tips
 0.16 + 0.12 m):
 
-    base --Rz(q1)-- D1 --Ry(q2)-- D2 --Ry(q3)--Rz(q4)-- L_FOREARM --Ry(q5)--Rz(q6)-- L_TOOL -- fork
+    base -Rz(q1)- D1 -Ry(q2)- D2 -Ry(q3)-Rz(q4)- L_FOREARM -Ry(q5)-Rz(q6)- L_TOOL - fork
 
 At q = 0 the arm points straight up. The fork frame has +z along the tines
 (towards the tips) and its origin at the tips' centre, as in ``tines``.
@@ -34,13 +34,17 @@ IK_DAMPING = 1e-3  # damped least squares lambda (m / rad)
 def _rz(a: jax.Array) -> jax.Array:
     c, s = jnp.cos(a), jnp.sin(a)
     z, o = jnp.zeros_like(a), jnp.ones_like(a)
-    return jnp.stack([jnp.stack([c, -s, z]), jnp.stack([s, c, z]), jnp.stack([z, z, o])])
+    return jnp.stack(
+        [jnp.stack([c, -s, z]), jnp.stack([s, c, z]), jnp.stack([z, z, o])]
+    )
 
 
 def _ry(a: jax.Array) -> jax.Array:
     c, s = jnp.cos(a), jnp.sin(a)
     z, o = jnp.zeros_like(a), jnp.ones_like(a)
-    return jnp.stack([jnp.stack([c, z, s]), jnp.stack([z, o, z]), jnp.stack([-s, z, c])])
+    return jnp.stack(
+        [jnp.stack([c, z, s]), jnp.stack([z, o, z]), jnp.stack([-s, z, c])]
+    )
 
 
 class Kinematics(NamedTuple):

@@ -66,7 +66,9 @@ def validate(name: str, spec: FoodSpec) -> FoodSpec:
         raise ValueError(f"food {name!r}: shape {spec.shape!r} not in {SHAPES}")
     h = np.asarray(spec.half_size, np.float64)
     if h.shape != (3,) or np.any(h <= 0.0005) or np.any(h > 0.05):
-        raise ValueError(f"food {name!r}: half_size {spec.half_size} outside (0.5, 50] mm")
+        raise ValueError(
+            f"food {name!r}: half_size {spec.half_size} outside (0.5, 50] mm"
+        )
     if h[0] < h[1] or h[0] < h[2]:
         raise ValueError(f"food {name!r}: half_size[0] must be the major axis")
     if spec.shape == "capsule" and abs(h[1] - h[2]) > 1e-9:

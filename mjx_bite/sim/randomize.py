@@ -1,4 +1,4 @@
-"""Per-instance sampling: one instance = one sampled variant of a food on a background."""
+"""Per-instance sampling: one sampled variant of a food on a background."""
 
 from __future__ import annotations
 
@@ -37,7 +37,9 @@ def _sample_one(key, food, background, table):
     half = table.half_size[food] * scale
     shape = table.shape[food]
     # a capsule is round in cross-section; keep the major axis the longest
-    half = jnp.where(shape == foods_lib.SHAPES.index("capsule"), half.at[2].set(half[1]), half)
+    half = jnp.where(
+        shape == foods_lib.SHAPES.index("capsule"), half.at[2].set(half[1]), half
+    )
     half = half.at[0].set(jnp.maximum(half[0], jnp.max(half[1:])))
     z = jax.random.normal(key_strength, (len(foods_lib.STRENGTHS),))
     strengths = table.strengths[food] * jnp.exp(table.strength_spread[food] * z)
@@ -52,7 +54,9 @@ def _sample_one(key, food, background, table):
         density=table.density[food] * (1.0 + 0.05 * jax.random.normal(key_rho, ())),
         friction=table.friction[food],
         tine=TineParams(*[strengths[i] for i in range(len(foods_lib.STRENGTHS))]),
-        wall_gap=jax.random.uniform(key_gap, (), minval=WALL_GAP[0], maxval=WALL_GAP[1]),
+        wall_gap=jax.random.uniform(
+            key_gap, (), minval=WALL_GAP[0], maxval=WALL_GAP[1]
+        ),
     )
 
 
@@ -100,7 +104,9 @@ def grid_indices(
       food [F*B*n] int32 and background [F*B*n] int32.
     """
     f, b, _ = np.meshgrid(
-        np.arange(num_foods), np.arange(num_backgrounds), np.arange(num_instances),
+        np.arange(num_foods),
+        np.arange(num_backgrounds),
+        np.arange(num_instances),
         indexing="ij",
     )
     return f.ravel().astype(np.int32), b.ravel().astype(np.int32)

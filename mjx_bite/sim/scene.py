@@ -103,7 +103,9 @@ def _fork_contents() -> str:
 
 
 def _tendons_xml() -> str:
-    attrs = 'frictionloss="1e-3" solreffriction="0.005 1" solimpfriction="0.99 0.999 0.001"'
+    attrs = (
+        'frictionloss="1e-3" solreffriction="0.005 1" solimpfriction="0.99 0.999 0.001"'
+    )
 
     def spatial(name, *pairs):
         body = '<pulley divisor="1"/>'.join(
@@ -125,7 +127,9 @@ def _tendons_xml() -> str:
 def build_xml(spec: SceneSpec) -> str:
     """MJCF text of the scene for one fork mode and solver setting."""
     if spec.mode not in FORK_MODES:
-        raise ValueError(f"unknown fork mode {spec.mode!r}; expected one of {FORK_MODES}")
+        raise ValueError(
+            f"unknown fork mode {spec.mode!r}; expected one of {FORK_MODES}"
+        )
     if spec.dt <= 0 or spec.iterations < 1 or spec.ls_iterations < 1:
         raise ValueError(f"bad solver settings in {spec}")
     if spec.mode == "fork":
@@ -135,7 +139,9 @@ def build_xml(spec: SceneSpec) -> str:
       <freejoint name="fork_free"/>
       {_fork_contents()}
     </body>"""
-        equality = '<equality><weld body1="target" body2="fork" solref="0.004 1"/></equality>'
+        equality = (
+            '<equality><weld body1="target" body2="fork" solref="0.004 1"/></equality>'
+        )
         actuators = ""
     else:
         fork = arm.arm_xml(_fork_contents())
@@ -199,7 +205,9 @@ def make_scene(spec: SceneSpec = SceneSpec()) -> Scene:
         model = mjx.put_model(mj_model)
     food_jnt = mj_model.joint("food_free").id
     fork_mode = spec.mode == "fork"
-    fork_qadr = int(mj_model.jnt_qposadr[mj_model.joint("fork_free").id]) if fork_mode else -1
+    fork_qadr = (
+        int(mj_model.jnt_qposadr[mj_model.joint("fork_free").id]) if fork_mode else -1
+    )
     mocap = int(mj_model.body_mocapid[mj_model.body("target").id]) if fork_mode else -1
     return Scene(
         spec=spec,

@@ -20,7 +20,8 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from mjx_bite.sim import actions, arm, scene as scene_lib, tines
+from mjx_bite.sim import actions, arm, tines
+from mjx_bite.sim import scene as scene_lib
 from mjx_bite.sim.randomize import Instances
 
 NUM_HAPTIC = 64  # samples of the haptic trace
@@ -49,6 +50,16 @@ class Outcome(NamedTuple):
     haptic: jax.Array  # [NUM_HAPTIC, 6] float32 tine wrench on the fork (fork frame)
     final_height: jax.Array  # [] float32 m, rise of the item's centre at the end
     lateral_slip: jax.Array  # [] float32 m, lateral tine travel through the flesh
+
+
+class Trace(NamedTuple):
+    """Poses of one attempt at the NUM_HAPTIC sample times (for tests and pictures)."""
+
+    qpos: jax.Array  # [NUM_HAPTIC, nq] float32 joint positions at each sample's end
+    target: jax.Array  # [NUM_HAPTIC, 3] fork target at the same times
+    geom_size: jax.Array  # [ngeom, 3] instance geom sizes
+    geom_pos: jax.Array  # [ngeom, 3]
+    geom_quat: jax.Array  # [ngeom, 4]
 
 
 class _Carry(NamedTuple):
@@ -92,7 +103,7 @@ def _extent(shape, half, u_local):
     return jnp.where(shape == 0, ell, flat)
 
 
-def _instance_model(scn: scene_lib.Scene, bgs: dict, inst: Instances, p: actions.Plan):
+def instance_model(scn: scene_lib.Scene, bgs: dict, inst: Instances, p: actions.Plan):
     """Model with the item, background and rotation sites of one attempt."""
     m = scn.model
     shape, half = inst.shape, inst.half_size
@@ -126,7 +137,8 @@ def _instance_model(scn: scene_lib.Scene, bgs: dict, inst: Instances, p: actions
     mass, inertia = _mass_inertia(shape, half, inst.density)
     b = scn.food_body
     invw = m.body_invweight0.at[b].set(
-        m.body_invweight0[b] * jnp.stack([m.body_mass[b] / mass, 3e-6 / jnp.mean(inertia)])
+        m.body_invweight0[b]
+        * jnp.stack([m.body_mass[b] / mass, 3e-6 / jnp.mean(inertia)])
     )
     # rotation-tendon sites along the fork's x and y axes, in the food frame
     food_rot = jnp.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
@@ -156,7 +168,7 @@ def _mjx(fn, *args):
         return fn(*args)
 
 
-def make_attempt(scn: scene_lib.Scene, params: SimParams):
+def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = False):
     """Builds the single-attempt function for a scene.
 
     Args:
@@ -166,13 +178,14 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams):
     Returns:
       attempt(key, instance, action) -> Outcome, where key is a PRNG key
       (execution noise), instance an unbatched Instances (see
-      randomize.take) and action an int32 [] action index.
+      randomize.take) and action an int32 [] action index. With with_trace
+      it returns (Outcome, Trace).
     """
     dt = float(scn.spec.dt)
     inner = steps_per_sample(dt, params.episode_time)
     arm_mode = scn.spec.mode == "arm"
     ten = jnp.asarray(scn.tendons)
-    fq, fd = scn.food_qadr, scn.food_dadr
+    fq = scn.food_qadr
     row = scn.efc_tendon
     moment = jnp.array([1.0, 1.0, 1.0] + [2.0 * tines.ROT_LEVER] * 3)
 
@@ -180,10 +193,16 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams):
         noise = actions.sample_noise(key, params.noise)
         z0 = inst.half_size[2]
         p = actions.plan(action, inst.xy, inst.yaw, 2.0 * z0, 2.0 * z0, noise)
-        m = _instance_model(scn, params.backgrounds, inst, p)
+        m = instance_model(scn, params.backgrounds, inst, p)
         d = _mjx(mjx.make_data, m)
-        yaw_q = jnp.stack([jnp.cos(inst.yaw / 2), 0.0 * inst.yaw, 0.0 * inst.yaw,
-                           jnp.sin(inst.yaw / 2)])
+        yaw_q = jnp.stack(
+            [
+                jnp.cos(inst.yaw / 2),
+                0.0 * inst.yaw,
+                0.0 * inst.yaw,
+                jnp.sin(inst.yaw / 2),
+            ]
+        )
         food0 = jnp.concatenate([inst.xy, z0[None]])
         qpos = d.qpos.at[fq : fq + 3].set(food0).at[fq + 3 : fq + 7].set(yaw_q)
         if arm_mode:
@@ -205,8 +224,12 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams):
         def step(c: _Carry, _):
             d = c.data
             lengths, tip_in = tines.embedded_lengths(
-                inst.shape, inst.half_size, d.xpos[scn.fork_body], d.xmat[scn.fork_body],
-                d.xpos[scn.food_body], d.xmat[scn.food_body],
+                inst.shape,
+                inst.half_size,
+                d.xpos[scn.fork_body],
+                d.xmat[scn.fork_body],
+                d.xpos[scn.food_body],
+                d.xmat[scn.food_body],
             )
             vel = d.ten_velocity[ten]
             force = d.efc_force[row : row + 6]
@@ -215,8 +238,12 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams):
             advancing = jnp.clip(-vel[0] / ADVANCE_SPEED - 1.0, 0.0, 1.0)
             damage = jnp.clip(c.lateral_slip / inst.tine.damage_len, 0.0, 1.0)
             lateral_load = jnp.sqrt(force[1] ** 2 + force[2] ** 2)
-            caps = tines.limits(inst.tine, lengths, tip_in, advancing, lateral_load, damage)
-            m_t = m.tree_replace({"tendon_frictionloss": m.tendon_frictionloss.at[ten].set(caps)})
+            caps = tines.limits(
+                inst.tine, lengths, tip_in, advancing, lateral_load, damage
+            )
+            m_t = m.tree_replace(
+                {"tendon_frictionloss": m.tendon_frictionloss.at[ten].set(caps)}
+            )
             pos, _ = actions.target(p, c.t + dt)
             q_ref = c.q_ref
             if arm_mode:
@@ -245,21 +272,26 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams):
 
         def sample(c: _Carry, _):
             c, wrench = jax.lax.scan(step, c, None, length=inner)
-            return c, jnp.mean(wrench, axis=0)
+            pose = (c.data.qpos, actions.target(p, c.t)[0]) if with_trace else None
+            return c, (jnp.mean(wrench, axis=0), pose)
 
         zero = jnp.zeros(())
         carry = _Carry(d, q0, zero, zero, zero, zero, jnp.zeros((), bool), zero)
-        carry, haptic = jax.lax.scan(sample, carry, None, length=NUM_HAPTIC)
+        carry, (haptic, poses) = jax.lax.scan(sample, carry, None, length=NUM_HAPTIC)
         d = carry.data
         lengths, _ = tines.embedded_lengths(
-            inst.shape, inst.half_size, d.xpos[scn.fork_body], d.xmat[scn.fork_body],
-            d.xpos[scn.food_body], d.xmat[scn.food_body],
+            inst.shape,
+            inst.half_size,
+            d.xpos[scn.fork_body],
+            d.xmat[scn.fork_body],
+            d.xpos[scn.food_body],
+            d.xmat[scn.food_body],
         )
         rise = d.qpos[fq + 2] - z0
         valid = ~carry.nan
         success = valid & (rise > SUCCESS_LIFT) & (jnp.sum(lengths) > 0.0)
         clean = lambda x: jnp.where(valid, x, 0.0)  # noqa: E731
-        return Outcome(
+        outcome = Outcome(
             success=success,
             valid=valid,
             peak_axial_force=clean(carry.peak_axial),
@@ -269,5 +301,9 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams):
             final_height=clean(rise),
             lateral_slip=clean(carry.lateral_slip),
         )
+        if not with_trace:
+            return outcome
+        trace = Trace(poses[0], poses[1], m.geom_size, m.geom_pos, m.geom_quat)
+        return outcome, trace
 
     return attempt

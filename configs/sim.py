@@ -1,0 +1,36 @@
+"""Simulation config: scene, instance/seed counts, chunking (`mjx-bite simulate`).
+
+CPU default: 2 instances x 1 noise seed per food and background (all 19 foods x
+3 backgrounds x 6 actions = 684 attempts). Fidelity scale (GPU):
+--config.num_instances=64 --config.num_seeds=4 --config.chunk_size=8192.
+"""
+
+import importlib.util
+import pathlib
+
+from ml_collections import config_dict
+
+
+def _foods():
+    path = pathlib.Path(__file__).with_name("foods.py")
+    spec = importlib.util.spec_from_file_location("mjx_bite_configs_foods", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def get_config() -> config_dict.ConfigDict:
+    """Default simulation settings."""
+    cfg = config_dict.ConfigDict()
+    cfg.mode = "fork"  # "fork" (welded fork, fast) or "arm" (revolute arm + IK)
+    cfg.dt = 0.002
+    cfg.iterations = 10
+    cfg.ls_iterations = 16
+    cfg.num_instances = 2  # per food and background
+    cfg.num_seeds = 1  # execution-noise seeds per instance and action
+    cfg.seed = 0
+    cfg.chunk_size = 128  # fixed batch per device call (CPU 64-256; GPU 8192+)
+    cfg.foods = tuple(_foods().FOODS)  # which foods to simulate
+    cfg.backgrounds = ("isolated", "wall", "lettuce")
+    cfg.library = _foods().get_config()  # physical parameters per food
+    return cfg

@@ -1,0 +1,328 @@
+"""Batched skewer rollouts -> OutcomeTable (instances x actions x seeds), cache, CSV.
+
+Every (instance, action, seed) triple is one attempt. The triples are
+flattened, padded to a multiple of a FIXED chunk size and run chunk by chunk
+through ONE compiled ``jit(vmap(attempt))`` program, so the result does not
+depend on the chunk size and nothing recompiles between chunks. The noise key
+of (instance i, seed s) is the same for all six actions (common random
+numbers), so action comparisons are paired.
+"""
+
+from __future__ import annotations
+
+import io
+import pathlib
+from collections.abc import Callable
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_bite.io import atomic_save_npz, load_npz
+from mjx_bite.sim.actions import ACTION_NAMES
+from mjx_bite.sim.randomize import Instances
+from mjx_bite.sim.scene import BACKGROUNDS
+from mjx_bite.sim.skewer import NUM_HAPTIC
+
+__all__ = [
+    "ACTION_NAMES",
+    "BACKGROUNDS",
+    "CSV_COLUMNS",
+    "OutcomeTable",
+    "csv_rows",
+    "load_table",
+    "save_table",
+    "simulate",
+    "success_rate",
+    "write_csv",
+]
+
+CSV_COLUMNS = ("food", "background", "pitch", "roll_deg", "trials", "successes")
+PITCHES = ("VS", "TV", "TA")
+_ARRAY_FIELDS = (
+    "success",
+    "valid",
+    "food",
+    "background",
+    "shape",
+    "half_size",
+    "yaw",
+    "xy",
+    "peak_axial_force",
+    "embedded_depth",
+    "insertion_slip",
+    "haptic",
+)
+
+
+class OutcomeTable(NamedTuple):
+    """Simulated outcomes (numpy; N instances, 6 actions, S noise seeds)."""
+
+    success: np.ndarray  # [N, 6, S] bool
+    valid: np.ndarray  # [N, 6, S] bool, False where the rollout produced NaN
+    food: np.ndarray  # [N] int32 index into food_names
+    background: np.ndarray  # [N] int32 index into BACKGROUNDS
+    shape: np.ndarray  # [N] int32 shape class: 0 ellipsoid, 1 box, 2 capsule
+    half_size: np.ndarray  # [N, 3] float32 metres, axis 0 = major axis
+    yaw: np.ndarray  # [N] float32 rad, major-axis direction on the plate
+    xy: np.ndarray  # [N, 2] float32 metres, item centre on the plate
+    peak_axial_force: np.ndarray  # [N, 6, S] float32 N
+    embedded_depth: np.ndarray  # [N, 6, S] float32 m (max embedded tine length)
+    insertion_slip: np.ndarray  # [N, 6, S] float32 m
+    haptic: np.ndarray  # [N, 6, S, 64, 6] float32 fork force/torque, 64 samples
+    food_names: tuple[str, ...]
+
+
+def success_rate(table: OutcomeTable) -> np.ndarray:
+    """Mean success over valid seeds, [N, 6] float (NaN where no seed is valid)."""
+    n = table.valid.sum(-1)
+    hits = (table.success & table.valid).sum(-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, hits / np.maximum(n, 1), np.nan)
+
+
+def rollout_keys(key: jax.Array, instance: np.ndarray, seed: np.ndarray) -> jax.Array:
+    """Noise key of each (instance, seed) pair: fold_in(fold_in(key, i), s)."""
+    inst = jnp.asarray(instance, jnp.int32)
+    sd = jnp.asarray(seed, jnp.int32)
+    return jax.vmap(lambda i, s: jax.random.fold_in(jax.random.fold_in(key, i), s))(
+        inst, sd
+    )
+
+
+def make_runner(attempt: Callable) -> Callable:
+    """jit(vmap(attempt)) over (key, instance, action): the one compiled program."""
+    return jax.jit(jax.vmap(attempt))
+
+
+def simulate(
+    key: jax.Array,
+    runner: Callable,
+    instances: Instances,
+    food_names: tuple[str, ...],
+    num_seeds: int,
+    chunk_size: int,
+    progress: Callable[[int], None] | None = None,
+    chunk_dir: pathlib.Path | None = None,
+) -> OutcomeTable:
+    """Runs every (instance, action, seed) attempt and builds the OutcomeTable.
+
+    Args:
+      key: PRNG key of the execution noise.
+      runner: make_runner(attempt) (compiled once per chunk shape).
+      instances: Instances with leading axis N.
+      food_names: names for instances.food.
+      num_seeds: S noise seeds per (instance, action).
+      chunk_size: fixed batch size of one device call.
+      progress: called with the number of chunks finished after each chunk.
+      chunk_dir: if given, finished chunks are saved there and reused on rerun
+        (resume after an interruption).
+
+    Returns:
+      The OutcomeTable.
+    """
+    n = int(instances.food.shape[0])
+    if n == 0 or num_seeds < 1 or chunk_size < 1:
+        raise ValueError(
+            f"need instances, num_seeds >= 1, chunk_size >= 1 (got {n}, "
+            f"{num_seeds}, {chunk_size})"
+        )
+    inst_idx, act, seed = (
+        a.ravel()
+        for a in np.meshgrid(
+            np.arange(n), np.arange(6), np.arange(num_seeds), indexing="ij"
+        )
+    )
+    total = inst_idx.size
+    num_chunks = -(-total // chunk_size)
+    pad = num_chunks * chunk_size - total
+    inst_idx = np.concatenate([inst_idx, np.zeros(pad, inst_idx.dtype)])
+    act = np.concatenate([act, np.zeros(pad, act.dtype)]).astype(np.int32)
+    seed = np.concatenate([seed, np.zeros(pad, seed.dtype)])
+    host = jax.tree.map(np.asarray, instances)
+    parts = []
+    for c in range(num_chunks):
+        sl = slice(c * chunk_size, (c + 1) * chunk_size)
+        path = (
+            None if chunk_dir is None else pathlib.Path(chunk_dir) / f"chunk{c:05d}.npz"
+        )
+        if path is not None and path.exists():
+            parts.append(load_npz(path))
+        else:
+            batch = jax.tree.map(lambda x, s=sl: x[inst_idx[s]], host)
+            keys = rollout_keys(key, inst_idx[sl], seed[sl])
+            out = jax.device_get(runner(keys, batch, jnp.asarray(act[sl])))
+            part = {k: np.asarray(v) for k, v in out._asdict().items()}
+            if path is not None:
+                atomic_save_npz(path, **part)
+            parts.append(part)
+        if progress is not None:
+            progress(c + 1)
+    flat = {k: np.concatenate([p[k] for p in parts])[:total] for k in parts[0]}
+
+    def grid(x):
+        return x.reshape((n, 6, num_seeds) + x.shape[1:])
+
+    return OutcomeTable(
+        success=grid(flat["success"]).astype(bool),
+        valid=grid(flat["valid"]).astype(bool),
+        food=host.food.astype(np.int32),
+        background=host.background.astype(np.int32),
+        shape=host.shape.astype(np.int32),
+        half_size=host.half_size.astype(np.float32),
+        yaw=host.yaw.astype(np.float32),
+        xy=host.xy.astype(np.float32),
+        peak_axial_force=grid(flat["peak_axial_force"]).astype(np.float32),
+        embedded_depth=grid(flat["embedded_depth"]).astype(np.float32),
+        insertion_slip=grid(flat["insertion_slip"]).astype(np.float32),
+        haptic=grid(flat["haptic"])
+        .astype(np.float32)
+        .reshape(n, 6, num_seeds, NUM_HAPTIC, 6),
+        food_names=tuple(food_names),
+    )
+
+
+def save_table(path: pathlib.Path, table: OutcomeTable) -> pathlib.Path:
+    """Saves the table as one npz (atomic)."""
+    arrays = {k: getattr(table, k) for k in _ARRAY_FIELDS}
+    return atomic_save_npz(path, food_names=np.array(table.food_names), **arrays)
+
+
+def load_table(path: pathlib.Path) -> OutcomeTable:
+    """Loads a table written by save_table."""
+    raw = load_npz(path)
+    return OutcomeTable(
+        food_names=tuple(str(x) for x in raw["food_names"]),
+        **{k: raw[k] for k in _ARRAY_FIELDS},
+    )
+
+
+def csv_rows(table: OutcomeTable) -> list[tuple]:
+    """One row per simulated (food, background, pitch, roll) cell (real-file schema).
+
+    NaN rollouts are left out of `trials`.
+    """
+    rows = []
+    ok = table.success & table.valid
+    for f, name in enumerate(table.food_names):
+        for b, bg in enumerate(BACKGROUNDS):
+            sel = (table.food == f) & (table.background == b)
+            if not sel.any():
+                continue
+            for a in range(6):
+                trials = int(table.valid[sel, a].sum())
+                successes = int(ok[sel, a].sum())
+                rows.append(
+                    (name, bg, PITCHES[a // 2], 90 * (a % 2), trials, successes)
+                )
+    return rows
+
+
+def csv_text(table: OutcomeTable) -> str:
+    """skewer_outcomes.csv content."""
+    buf = io.StringIO()
+    buf.write(",".join(CSV_COLUMNS) + "\n")
+    for row in csv_rows(table):
+        buf.write(",".join(str(x) for x in row) + "\n")
+    return buf.getvalue()
+
+
+def write_csv(path: pathlib.Path, table: OutcomeTable) -> pathlib.Path:
+    """Writes skewer_outcomes.csv atomically."""
+    from mjx_bite.io import atomic_write_text
+
+    return atomic_write_text(path, csv_text(table))
+
+
+class TableSpec(NamedTuple):
+    """Everything that determines an OutcomeTable (besides the food library)."""
+
+    scene: object  # sim.scene.SceneSpec
+    foods: tuple[str, ...]
+    backgrounds: tuple[str, ...] = BACKGROUNDS
+    num_instances: int = 2  # per food and background
+    num_seeds: int = 1  # noise seeds per instance and action
+    seed: int = 0
+
+
+def build_table(
+    spec: TableSpec,
+    library: dict,
+    sim_params,
+    chunk_size: int,
+    cache_dir: pathlib.Path | None = None,
+    progress_factory: Callable[[int], Callable[[int], None]] | None = None,
+) -> tuple[OutcomeTable, str, bool]:
+    """Samples instances, runs all attempts (or loads them from the cache).
+
+    Args:
+      spec: scene, foods, backgrounds, counts and seed.
+      library: name -> FoodSpec (must hold every food of spec.foods).
+      sim_params: skewer.SimParams.
+      chunk_size: fixed batch size per device call (does not change results).
+      cache_dir: cache root; None disables caching.
+      progress_factory: called with the number of chunks, returns a callback.
+
+    Returns:
+      (table, cache key, cache hit).
+    """
+    from mjx_bite.io import content_hash
+    from mjx_bite.sim import foods as foods_lib
+    from mjx_bite.sim import randomize, skewer
+    from mjx_bite.sim import scene as scene_lib
+
+    unknown = [f for f in spec.foods if f not in library]
+    if unknown:
+        raise ValueError(f"foods not in the library: {unknown}")
+    bad = [b for b in spec.backgrounds if b not in BACKGROUNDS]
+    if bad:
+        raise ValueError(f"unknown backgrounds {bad}; expected {BACKGROUNDS}")
+    if spec.num_instances < 1 or spec.num_seeds < 1:
+        raise ValueError("num_instances and num_seeds must be >= 1")
+    lib = {f: library[f] for f in spec.foods}
+    content = {
+        "kind": "outcome_table",
+        "spec": spec._asdict(),
+        "foods": lib,
+        "backgrounds": {k: np.asarray(v) for k, v in sim_params.backgrounds.items()},
+        "noise": sim_params.noise,
+        "episode_time": sim_params.episode_time,
+    }
+    digest = content_hash(content)
+    path = None
+    if cache_dir is not None:
+        path = pathlib.Path(cache_dir) / "outcomes" / f"table_{digest}.npz"
+        if path.exists():
+            return load_table(path), digest, True
+    table_np = foods_lib.food_table(lib)
+    f_idx, b_idx = randomize.grid_indices(
+        len(spec.foods), len(spec.backgrounds), spec.num_instances
+    )
+    b_idx = np.array([BACKGROUNDS.index(spec.backgrounds[b]) for b in b_idx], np.int32)
+    root = jax.random.key(spec.seed)
+    instances = randomize.sample_instances(
+        jax.random.fold_in(root, 0), table_np, f_idx, b_idx
+    )
+    scn = scene_lib.make_scene(spec.scene)
+    runner = make_runner(skewer.make_attempt(scn, sim_params))
+    total = f_idx.size * 6 * spec.num_seeds
+    num_chunks = -(-total // chunk_size)
+    progress = progress_factory(num_chunks) if progress_factory else None
+    chunk_dir = None if path is None else path.with_suffix(f".chunks{chunk_size}")
+    table = simulate(
+        jax.random.fold_in(root, 1),
+        runner,
+        instances,
+        table_np.names,
+        spec.num_seeds,
+        chunk_size,
+        progress,
+        chunk_dir,
+    )
+    if path is not None:
+        save_table(path, table)
+        for p in sorted(chunk_dir.glob("chunk*.npz")):
+            p.unlink()
+        chunk_dir.rmdir()
+    return table, digest, False
