@@ -1,0 +1,158 @@
+"""`mjx-bite featurize`: crops -> SPANet-style features -> DIR/contexts_d{d}.npz.
+
+Writes, per width d: contexts_d{d}.npz (one trained network per d),
+contexts_pca_d{d}.npz and contexts_randproj_d{d}.npz (PCA / fixed random
+projection of the widest network's features), plus baseline.csv
+(food,dim,expected_success,oracle_success: the SPANet-baseline policy, argmax of
+the network's predicted success, and each instance's best action, pooled over
+backgrounds), metrics.csv (held-out success MAE of the network and of the
+per-food mean, nearest-centroid probe accuracy), training_curves.png,
+example_crops.png, config.json and provenance.json.
+
+Feature normalisation (sets what LinUCB's alpha and reg mean): each feature set
+is scaled by one scalar so that the mean norm over the training instances
+(seen foods, split "train") is 1, ||x|| ~ 1 on average; see
+mjx_bite/perception/contexts.py.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import pathlib
+
+import numpy as np
+
+from mjx_bite.io import atomic_write_text, write_provenance
+from mjx_bite.perception import contexts, figures, pipeline, render, train
+from mjx_bite.perception.table import success_rate
+
+
+def spec_from_config(config) -> pipeline.FeaturizerSpec:
+    """Typed FeaturizerSpec from the featurizer ConfigDict."""
+    r, t = config.render, config.train
+    return pipeline.FeaturizerSpec(
+        dims=tuple(int(d) for d in config.dims),
+        unseen=tuple(str(f) for f in config.unseen),
+        test_fraction=float(config.test_fraction),
+        seed=int(config.seed),
+        render=render.RenderParams(
+            resolution=int(r.resolution),
+            crop_half_width=float(r.crop_half_width),
+            camera_height=float(r.camera_height),
+            centre_jitter=float(r.centre_jitter),
+            light_jitter=float(r.light_jitter),
+            brightness_sd=float(r.brightness_sd),
+            pixel_noise=float(r.pixel_noise),
+            depth_noise=float(r.depth_noise),
+        ),
+        train=train.TrainConfig(
+            epochs=int(t.epochs),
+            batch_size=int(t.batch_size),
+            learning_rate=float(t.learning_rate),
+            endpoint_weight=float(t.endpoint_weight),
+            food_weight=float(t.food_weight),
+            channels=tuple(int(c) for c in t.channels),
+            hidden=int(t.hidden),
+        ),
+        render_chunk=int(config.render_chunk),
+        alternatives=bool(config.alternatives),
+    )
+
+
+def outcome_table(sim_config, cache_dir: pathlib.Path, flags: dict):
+    """The simulation's OutcomeTable: flags["outcome_table"] or the cached sim."""
+    if flags.get("outcome_table") is not None:
+        return flags["outcome_table"]
+    from mjx_bite.commands import simulate
+
+    return simulate.load_or_simulate(sim_config, cache_dir)
+
+
+def _tqdm_factory(bars: list):
+    from tqdm.auto import tqdm
+
+    def make(label: str, total: int):
+        bar = tqdm(total=total, desc=label, leave=True)
+        bars.append(bar)
+        return bar.update
+
+    return make
+
+
+def metrics_rows(result: pipeline.Featurized, rates: np.ndarray) -> list[dict]:
+    """One row per (variant, d): held-out MAE (net, food mean) and probe accuracy."""
+    rows = []
+    sets = {"spanet": result.contexts, "pca": result.pca, "randproj": result.randproj}
+    for variant, by_dim in sets.items():
+        for d, ctx in sorted(by_dim.items()):
+            mae, mae_food = contexts.heldout_mae(ctx, rates)
+            rows.append(
+                dict(
+                    variant=variant,
+                    dim=d,
+                    mae_net=mae,
+                    mae_food_mean=mae_food,
+                    probe_accuracy=contexts.probe_accuracy(ctx),
+                    finite=bool(np.isfinite(ctx.features).all()),
+                )
+            )
+    return rows
+
+
+def _csv_text(rows: list[dict], columns: tuple[str, ...]) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({c: row[c] for c in columns})
+    return buf.getvalue()
+
+
+def run(config, out_dir: pathlib.Path, cache_dir: pathlib.Path, flags: dict) -> None:
+    """Runs the featurize stage (see the module docstring for the outputs)."""
+    out_dir = pathlib.Path(out_dir)
+    spec = spec_from_config(config)
+    table = outcome_table(config.sim, cache_dir, flags)
+    pipeline.validate(spec, table)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    bars: list = []
+    try:
+        result = pipeline.featurize(table, spec, cache_dir, _tqdm_factory(bars))
+    finally:
+        for bar in bars:
+            bar.close()
+    rates = success_rate(table).astype(np.float32)
+    for d, ctx in result.contexts.items():
+        contexts.save_contexts(out_dir / f"contexts_d{d}.npz", ctx)
+    for variant in ("pca", "randproj"):
+        for d, ctx in getattr(result, variant).items():
+            contexts.save_contexts(out_dir / f"contexts_{variant}_d{d}.npz", ctx)
+    base = [
+        r
+        for d, ctx in sorted(result.contexts.items())
+        for r in contexts.baseline_rows(ctx, rates, d)
+    ]
+    atomic_write_text(
+        out_dir / "baseline.csv",
+        _csv_text(base, ("food", "dim", "expected_success", "oracle_success")),
+    )
+    rows = metrics_rows(result, rates)
+    atomic_write_text(
+        out_dir / "metrics.csv",
+        _csv_text(
+            rows,
+            ("variant", "dim", "mae_net", "mae_food_mean", "probe_accuracy", "finite"),
+        ),
+    )
+    food_mean = rows[0]["mae_food_mean"] if rows else float("nan")
+    figures.training_curves(out_dir / "training_curves.png", result.curves, food_mean)
+    any_ctx = next(iter(result.contexts.values()))
+    figures.example_crops(
+        out_dir / "example_crops.png",
+        result.rgbd,
+        any_ctx.food,
+        any_ctx.seen,
+        int(config.examples_per_food),
+    )
+    write_provenance(out_dir, config)

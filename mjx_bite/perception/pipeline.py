@@ -1,0 +1,298 @@
+"""OutcomeTable -> crops -> trained featurizers -> context tables, with caches.
+
+Three cache layers under ``<cache>/perception/`` (keys via
+``mjx_bite.io.content_hash``, which includes the package version):
+  renders_<h>.npz       h: render settings, seed, instance geometry, appearance;
+  spanet_d<d>_<h>.eqx   h: renders' key, targets, split, training settings, d;
+  contexts_<h>/         h: renders' key, every network's weights, the spec.
+Deleting any of them only costs time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import pathlib
+from collections.abc import Callable
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import numpy as np
+
+from mjx_bite.io import atomic_save_npz, atomic_write_bytes, content_hash, load_npz
+from mjx_bite.perception import appearance, contexts, render, spanet, train
+from mjx_bite.perception.table import OutcomeTable, success_rate
+
+ProgressFactory = Callable[[str, int], Callable[[int], None]]
+
+
+class FeaturizerSpec(NamedTuple):
+    """Typed featurizer settings (the featurize command builds it from config)."""
+
+    dims: tuple[int, ...] = (32, 64, 128, 256, 512, 1024, 2048)
+    unseen: tuple[str, ...] = ("banana", "banana_unripe", "banana_ripe")
+    test_fraction: float = 0.25
+    seed: int = 0
+    render: render.RenderParams = render.RenderParams()
+    train: train.TrainConfig = train.TrainConfig()
+    render_chunk: int = 256
+    alternatives: bool = True  # PCA and random projection of the widest network
+
+
+class Featurized(NamedTuple):
+    """Everything the featurize command writes or reports."""
+
+    contexts: dict  # d -> ContextTable (one trained network per d)
+    pca: dict  # d -> ContextTable (PCA of the widest network's features)
+    randproj: dict  # d -> ContextTable (random projection of the same)
+    curves: dict  # d -> (train_loss [E], heldout_mae [E])
+    rgbd: np.ndarray  # [N, R, R, 4] crops
+    split: np.ndarray  # [N] "train" / "test"
+    hits: dict  # cache layer name -> bool (hit)
+    key: str  # contexts cache key
+
+
+def validate(spec: FeaturizerSpec, table: OutcomeTable) -> np.ndarray:
+    """Checks the spec against the table before expensive work; returns seen [N]."""
+    if not spec.dims or any(int(d) < 1 for d in spec.dims):
+        raise ValueError(f"dims must be positive widths, got {spec.dims}")
+    unknown = [f for f in spec.unseen if f not in table.food_names]
+    if unknown:
+        raise ValueError(
+            f"unseen foods {unknown} not in the table's {table.food_names}"
+        )
+    appearance.appearance_table(tuple(table.food_names))  # raises on unknown foods
+    seen_food = np.array([f not in spec.unseen for f in table.food_names])
+    seen = seen_food[np.asarray(table.food)]
+    if not seen.any():
+        raise ValueError("every food is unseen: nothing to train on")
+    if spec.render_chunk < 1:
+        raise ValueError(f"render_chunk must be >= 1, got {spec.render_chunk}")
+    return seen
+
+
+def _instances(table: OutcomeTable) -> render.Instances:
+    return render.Instances(
+        np.asarray(table.food, np.int32),
+        np.asarray(table.background, np.int32),
+        np.asarray(table.shape, np.int32),
+        np.asarray(table.half_size, np.float32),
+        np.asarray(table.yaw, np.float32),
+        np.asarray(table.xy, np.float32),
+    )
+
+
+def _noop(_: int) -> None:
+    return None
+
+
+def render_crops(spec, table, cache: pathlib.Path | None, progress) -> tuple:
+    """Crops of every instance (cached): (rgbd, centre, key, hit)."""
+    look = appearance.appearance_table(tuple(table.food_names))
+    inst = _instances(table)
+    key = content_hash(
+        {
+            "kind": "renders",
+            "params": spec.render,
+            "seed": spec.seed,
+            "instances": inst,
+            "foods": table.food_names,
+            "look": look,
+        }
+    )
+    path = None if cache is None else cache / f"renders_{key}.npz"
+    if path is not None and path.exists():
+        arrays = load_npz(path)
+        return arrays["rgbd"], arrays["centre"], key, True
+    rgbd, centre = render.render_instances(
+        jax.random.fold_in(jax.random.key(spec.seed), 0),
+        inst,
+        look,
+        spec.render,
+        spec.render_chunk,
+        progress,
+    )
+    if path is not None:
+        atomic_save_npz(path, rgbd=rgbd, centre=centre)
+    return rgbd, centre, key, False
+
+
+def _skeleton(spec: FeaturizerSpec, dim: int, num_foods: int) -> spanet.SpaNet:
+    cfg = spec.train
+    return spanet.SpaNet(
+        jax.random.key(0),
+        dim,
+        spec.render.resolution,
+        cfg.channels,
+        cfg.hidden,
+        num_foods=num_foods if cfg.food_weight > 0 else 0,
+    )
+
+
+def _weights_bytes(net: spanet.SpaNet) -> bytes:
+    buf = io.BytesIO()
+    eqx.tree_serialise_leaves(buf, net)
+    return buf.getvalue()
+
+
+def train_width(
+    spec, dim, rgbd, targets, train_rows, heldout, render_key, cache, progress
+) -> tuple:
+    """One trained network of width ``dim`` (cached): (net, curves, bytes, hit)."""
+    num_foods = int(targets.food[train_rows].max()) + 1
+    key = content_hash(
+        {
+            "kind": "spanet",
+            "renders": render_key,
+            "dim": dim,
+            "train": spec.train,
+            "seed": spec.seed,
+            "targets": targets,
+            "rows": train_rows,
+        }
+    )
+    path = None if cache is None else cache / f"spanet_d{dim}_{key}.eqx"
+    if path is not None and path.exists() and path.with_suffix(".npz").exists():
+        net = eqx.tree_deserialise_leaves(path, _skeleton(spec, dim, num_foods))
+        curves = load_npz(path.with_suffix(".npz"))
+        progress(spec.train.epochs)
+        return (
+            net,
+            (curves["train_loss"], curves["heldout_mae"]),
+            path.read_bytes(),
+            True,
+        )
+    sel = jax.tree.map(lambda a: a[train_rows], targets)
+    result = train.train_spanet(
+        jax.random.fold_in(jax.random.key(spec.seed), dim),
+        dim,
+        rgbd[train_rows],
+        sel,
+        spec.train,
+        heldout,
+        progress,
+    )
+    blob = _weights_bytes(result.net)
+    if path is not None:
+        atomic_write_bytes(path, blob)
+        atomic_save_npz(
+            path.with_suffix(".npz"),
+            train_loss=result.train_loss,
+            heldout_mae=result.heldout_mae,
+        )
+    return result.net, (result.train_loss, result.heldout_mae), blob, False
+
+
+def featurize(
+    table: OutcomeTable,
+    spec: FeaturizerSpec,
+    cache_dir: pathlib.Path | None = None,
+    progress_factory: ProgressFactory | None = None,
+) -> Featurized:
+    """Builds (or loads) context tables for every instance and width.
+
+    Args:
+      table: the OutcomeTable (N instances).
+      spec: featurizer settings.
+      cache_dir: cache root (``<cache_dir>/perception`` is used); None: no cache.
+      progress_factory: ``(label, total) -> callback(n_done)`` for progress bars.
+
+    Returns:
+      Featurized (contexts per width, PCA / random-projection variants, curves).
+    """
+    seen = validate(spec, table)
+    make = progress_factory or (lambda _label, _total: _noop)
+    cache = None if cache_dir is None else pathlib.Path(cache_dir) / "perception"
+    rgbd, centre, render_key, render_hit = render_crops(
+        spec, table, cache, make("render", len(table.food))
+    )
+    rates = success_rate(table).astype(np.float32)
+    split = train.split_instances(
+        jax.random.fold_in(jax.random.key(spec.seed), 1),
+        np.asarray(table.food),
+        seen,
+        spec.test_fraction,
+    )
+    train_rows = split == "train"
+    train_foods = np.unique(np.asarray(table.food)[train_rows])
+    targets = train.Targets(
+        success=rates,
+        endpoints=train.endpoint_targets(
+            table.half_size, table.yaw, table.xy, centre, spec.render.crop_half_width
+        ),
+        food=np.searchsorted(train_foods, np.asarray(table.food)).astype(np.int32),
+    )
+    held = (split == "test") & seen
+    heldout = (rgbd[held], rates[held])
+    dims = tuple(sorted({int(d) for d in spec.dims}))
+    nets, blobs, curves, hits = {}, {}, {}, {"renders": render_hit}
+    bar = make("train epochs", spec.train.epochs * len(dims))
+    for d in dims:
+        nets[d], curves[d], blobs[d], hits[f"spanet_d{d}"] = train_width(
+            spec, d, rgbd, targets, train_rows, heldout, render_key, cache, bar
+        )
+    ctx_key = content_hash(
+        {
+            "kind": "contexts",
+            "renders": render_key,
+            "spec": spec,
+            "rates": rates,
+            "weights": {d: hashlib.sha256(b).hexdigest() for d, b in blobs.items()},
+        }
+    )
+    folder = None if cache is None else cache / f"contexts_{ctx_key}"
+    names = [f"contexts_d{d}" for d in dims]
+    if spec.alternatives:
+        names += [f"contexts_{v}_d{d}" for v in ("pca", "randproj") for d in dims]
+    if folder is not None and all((folder / f"{n}.npz").exists() for n in names):
+        loaded = {n: contexts.load_contexts(folder / f"{n}.npz") for n in names}
+        hits["contexts"] = True
+    else:
+        loaded = _build_contexts(spec, dims, nets, rgbd, table, seen, split, names)
+        hits["contexts"] = False
+        if folder is not None:
+            for n, ctx in loaded.items():
+                contexts.save_contexts(folder / f"{n}.npz", ctx)
+    pick = {
+        v: {d: loaded.get(f"contexts_{v}_d{d}") for d in dims}
+        for v in ("pca", "randproj")
+    }
+    return Featurized(
+        contexts={d: loaded[f"contexts_d{d}"] for d in dims},
+        pca=pick["pca"] if spec.alternatives else {},
+        randproj=pick["randproj"] if spec.alternatives else {},
+        curves=curves,
+        rgbd=rgbd,
+        split=split,
+        hits=hits,
+        key=ctx_key,
+    )
+
+
+def _build_contexts(spec, dims, nets, rgbd, table, seen, split, names) -> dict:
+    train_rows = split == "train"
+    out, raw = {}, {}
+    for d in dims:
+        raw[d], pred = train.apply_spanet(nets[d], rgbd, spec.render_chunk)
+        out[f"contexts_d{d}"] = contexts.make_table(
+            contexts.normalise(raw[d], train_rows), table, pred, seen, split
+        )
+    if spec.alternatives:
+        wide = max(dims)
+        wide_pred = out[f"contexts_d{wide}"].pred_success
+        variants = {
+            "pca": contexts.pca_features(raw[wide], train_rows, dims),
+            "randproj": contexts.randproj_features(
+                jax.random.fold_in(jax.random.key(spec.seed), 2),
+                raw[wide],
+                train_rows,
+                dims,
+            ),
+        }
+        for v, feats in variants.items():
+            for d in dims:
+                out[f"contexts_{v}_d{d}"] = contexts.make_table(
+                    feats[d], table, wide_pred, seen, split
+                )
+    return {n: out[n] for n in names}

@@ -1,0 +1,274 @@
+"""Training the SPANet-style featurizer with optax on seen foods' instances.
+
+Targets per instance come from the outcome table: the success rate of each of
+the 6 actions over the table's noise seeds, and the major-axis endpoints in
+crop units. The loss is the binary cross-entropy of the success logits against
+those (soft) rates plus ``endpoint_weight`` times the squared endpoint error,
+taken over the better of the two endpoint orders (the axis has no direction),
+plus ``food_weight`` times the cross-entropy of the food-identity head (see
+spanet.py; only the training loss reads that head).
+A width d costs one jitted training-step program whatever the epoch count.
+Minibatches are stepped from Python rather than by ``lax.scan``: on XLA:CPU the
+convolutions inside a while loop ran ~6x slower (47 vs 8 ms per step of 32
+crops measured on the 2-core CPU), and one dispatch per step is negligible.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from mjx_bite.perception import spanet
+
+
+class TrainConfig(NamedTuple):
+    """Typed training settings (from configs/featurizer.py)."""
+
+    epochs: int = 30
+    batch_size: int = 64
+    learning_rate: float = 2e-3
+    endpoint_weight: float = 1.0
+    channels: tuple[int, ...] = (16, 32, 32)
+    hidden: int = 256
+    food_weight: float = 0.5  # weight of the food-identity term (0: plain SPANet)
+
+
+class Targets(NamedTuple):
+    """Per-instance training targets ([N]-leading)."""
+
+    success: np.ndarray  # [N, 6] float32 success rate over valid seeds
+    endpoints: np.ndarray  # [N, 4] float32 major-axis endpoints, crop units
+    food: np.ndarray  # [N] int32 class among the training foods (0..C-1)
+
+
+class TrainResult(NamedTuple):
+    """A trained network and its curves."""
+
+    net: spanet.SpaNet
+    train_loss: np.ndarray  # [epochs] float32 mean minibatch loss
+    heldout_mae: np.ndarray  # [epochs] float32 success MAE on held-out crops
+
+
+def endpoint_targets(
+    half_size: np.ndarray,
+    yaw: np.ndarray,
+    xy: np.ndarray,
+    centre: np.ndarray,
+    crop_half_width: float,
+) -> np.ndarray:
+    """Major-axis endpoints [N, 4] in crop units from item geometry.
+
+    Args:
+      half_size: [N, 3] m, axis 0 = major axis.
+      yaw: [N] rad.
+      xy: [N, 2] item centres.
+      centre: [N, 2] crop centres (camera axis on the plate).
+      crop_half_width: m covered either side of the crop centre.
+    """
+    axis = np.stack([np.cos(yaw), np.sin(yaw)], -1) * half_size[:, :1]
+    rel = (xy - centre)[:, None, :] + np.stack([axis, -axis], 1)  # [N, 2, 2]
+    return (rel / crop_half_width).reshape(-1, 4).astype(np.float32)
+
+
+def split_instances(
+    key: jax.Array, food: np.ndarray, seen: np.ndarray, test_fraction: float
+) -> np.ndarray:
+    """Train/test labels [N] (unicode): a keyed per-food split of seen foods.
+
+    Each seen food keeps round(test_fraction * n_food) of its instances (at
+    least one when it has two or more) as "test"; every instance of an unseen
+    food is "test", so no unseen crop ever enters training.
+    """
+    if not 0.0 < test_fraction < 1.0:
+        raise ValueError(f"test_fraction must be in (0, 1), got {test_fraction}")
+    food = np.asarray(food)
+    noise = np.asarray(jax.random.uniform(key, (food.size,)))
+    split = np.full(food.size, "test", dtype="<U5")
+    for f in np.unique(food[seen]):
+        idx = np.nonzero((food == f) & seen)[0]
+        order = idx[np.argsort(noise[idx])]
+        num_test = int(round(test_fraction * idx.size))
+        num_test = max(num_test, 1) if idx.size >= 2 else 0
+        split[order[num_test:]] = "train"
+    return split
+
+
+@functools.cache
+def _optimizer(learning_rate: float) -> optax.GradientTransformation:
+    # cached so repeated calls hand jit the same (static) object
+    return optax.adam(learning_rate)
+
+
+def _loss(params, static, rgbd, targets: Targets, weights: tuple[float, float]):
+    net = eqx.combine(params, static)
+    out = spanet.predict(net, rgbd)
+    # NaN rates (no valid seed) carry no target
+    known = ~jnp.isnan(targets.success)
+    rate = jnp.where(known, targets.success, 0.5)
+    bce = optax.sigmoid_binary_cross_entropy(out.success_logits, rate)
+    bce = jnp.where(known, bce, 0.0)
+    pred = out.endpoints.reshape(-1, 2, 2)
+    true = targets.endpoints.reshape(-1, 2, 2)
+    direct = jnp.sum(jnp.square(pred - true), axis=(1, 2))
+    swapped = jnp.sum(jnp.square(pred - true[:, ::-1]), axis=(1, 2))
+    ends = jnp.minimum(direct, swapped)
+    loss = jnp.mean(jnp.sum(bce, -1)) + weights[0] * jnp.mean(ends)
+    if out.food_logits.shape[-1] > 0:
+        ce = optax.softmax_cross_entropy_with_integer_labels(
+            out.food_logits, targets.food
+        )
+        loss = loss + weights[1] * jnp.mean(ce)
+    return loss
+
+
+def _augment(key: jax.Array, rgbd: jax.Array, endpoints: jax.Array):
+    """A random symmetry of the square crop (flips, transpose) and its endpoints.
+
+    Rows follow +y and columns +x (render.py), so a column flip negates x, a
+    row flip negates y and a transpose swaps them.
+    """
+    flip_x, flip_y, swap = jax.random.bernoulli(key, 0.5, (3,))
+    pts = endpoints.reshape(2, 2)
+    rgbd = jnp.where(flip_x, rgbd[:, ::-1], rgbd)
+    pts = jnp.where(flip_x, pts * jnp.array([-1.0, 1.0]), pts)
+    rgbd = jnp.where(flip_y, rgbd[::-1], rgbd)
+    pts = jnp.where(flip_y, pts * jnp.array([1.0, -1.0]), pts)
+    rgbd = jnp.where(swap, jnp.transpose(rgbd, (1, 0, 2)), rgbd)
+    pts = jnp.where(swap, pts[:, ::-1], pts)
+    return rgbd, pts.reshape(4)
+
+
+@functools.partial(jax.jit, static_argnums=(1, 2, 3))
+def _step(params, static, optimizer, weights, opt_state, key, rgbd, targets):
+    keys = jax.random.split(key, rgbd.shape[0])
+    rgbd, ends = jax.vmap(_augment)(keys, rgbd, targets.endpoints)
+    targets = targets._replace(endpoints=ends)
+    loss, grads = jax.value_and_grad(_loss)(params, static, rgbd, targets, weights)
+    updates, opt_state = optimizer.update(grads, opt_state, params)
+    return optax.apply_updates(params, updates), opt_state, loss
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _heldout_mae(params, static, rgbd, success):
+    out = spanet.predict(eqx.combine(params, static), rgbd)
+    err = jnp.abs(jax.nn.sigmoid(out.success_logits) - success)
+    known = ~jnp.isnan(success)
+    return jnp.sum(jnp.where(known, err, 0.0)) / jnp.maximum(jnp.sum(known), 1)
+
+
+def train_spanet(
+    key: jax.Array,
+    dim: int,
+    rgbd: np.ndarray,
+    targets: Targets,
+    cfg: TrainConfig,
+    heldout: tuple[np.ndarray, np.ndarray] | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> TrainResult:
+    """Trains one network of feature width ``dim`` on training crops only.
+
+    Args:
+      key: typed PRNG key (initialisation and minibatch order).
+      dim: feature width d.
+      rgbd: [N_train, R, R, 4] float32 training crops.
+      targets: Targets of the same N_train instances.
+      cfg: training settings.
+      heldout: optional (rgbd [M, R, R, 4], success [M, 6]) for the curve.
+      progress: optional callback called with 1 after every epoch.
+
+    Returns:
+      TrainResult with the trained network and per-epoch curves.
+    """
+    num = int(rgbd.shape[0])
+    if num < 1:
+        raise ValueError("no training crops (every food unseen or no instances)")
+    if cfg.epochs < 1 or cfg.batch_size < 1:
+        raise ValueError(f"epochs and batch_size must be >= 1, got {cfg}")
+    k_init, k_train = jax.random.split(key)
+    num_foods = int(np.max(targets.food)) + 1 if cfg.food_weight > 0 else 0
+    net = spanet.SpaNet(
+        k_init, dim, rgbd.shape[1], cfg.channels, cfg.hidden, num_foods=num_foods
+    )
+    flat = rgbd.reshape(-1, rgbd.shape[-1])
+    net = spanet.with_input_stats(net, flat.mean(0), flat.std(0))
+    params, static = eqx.partition(net, eqx.is_inexact_array)
+    optimizer = _optimizer(cfg.learning_rate)
+    opt_state = optimizer.init(params)
+    batch_size = min(cfg.batch_size, num)
+    data = jnp.asarray(rgbd)
+    tgt = Targets(
+        jnp.asarray(targets.success, jnp.float32),
+        jnp.asarray(targets.endpoints, jnp.float32),
+        jnp.asarray(targets.food, jnp.int32),
+    )
+    weights = (float(cfg.endpoint_weight), float(cfg.food_weight))
+    losses, maes = [], []
+    num_batches = num // batch_size
+    for k_epoch in jax.random.split(k_train, cfg.epochs):
+        k_perm, k_aug = jax.random.split(k_epoch)
+        perm = np.asarray(jax.random.permutation(k_perm, num))
+        batches = perm[: num_batches * batch_size].reshape(num_batches, batch_size)
+        epoch_loss = []
+        aug_keys = jax.random.split(k_aug, num_batches)
+        for idx, k_step in zip(batches, aug_keys):  # one jitted step per minibatch
+            params, opt_state, loss = _step(
+                params,
+                static,
+                optimizer,
+                weights,
+                opt_state,
+                k_step,
+                data[idx],
+                jax.tree.map(lambda a, i=idx: a[i], tgt),
+            )
+            epoch_loss.append(loss)
+        losses.append(jnp.mean(jnp.stack(epoch_loss)))
+        if heldout is not None and len(heldout[0]):
+            maes.append(
+                _heldout_mae(
+                    params,
+                    static,
+                    jnp.asarray(heldout[0]),
+                    jnp.asarray(heldout[1], jnp.float32),
+                )
+            )
+        if progress is not None:
+            progress(1)
+    return TrainResult(
+        net=eqx.combine(params, static),
+        train_loss=np.asarray(jnp.stack(losses), np.float32),
+        heldout_mae=np.asarray(jnp.stack(maes), np.float32)
+        if maes
+        else np.zeros(0, np.float32),
+    )
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _apply(params, static, rgbd):
+    out = spanet.predict(eqx.combine(params, static), rgbd)
+    return out.features, jax.nn.sigmoid(out.success_logits)
+
+
+def apply_spanet(
+    net: spanet.SpaNet, rgbd: np.ndarray, chunk_size: int = 256
+) -> tuple[np.ndarray, np.ndarray]:
+    """Features [N, d] and predicted success rates [N, 6] in fixed-size chunks."""
+    params, static = eqx.partition(net, eqx.is_inexact_array)
+    num = int(rgbd.shape[0])
+    feats, preds = [], []
+    for start in range(0, num, chunk_size):
+        idx = np.minimum(np.arange(start, start + chunk_size), num - 1)
+        f, p = _apply(params, static, jnp.asarray(rgbd[idx]))
+        keep = min(chunk_size, num - start)
+        feats.append(np.asarray(f)[:keep])
+        preds.append(np.asarray(p)[:keep])
+    if not feats:
+        return np.zeros((0, net.dim), np.float32), np.zeros((0, 6), np.float32)
+    return np.concatenate(feats), np.concatenate(preds)
