@@ -1,0 +1,369 @@
+"""The robot protocol in simulation: unripe banana, ripe banana, carrot, ripe banana.
+
+Reproduces the published robot experiment (Gordon et al., IROS 2020) over a
+TableEnv: learners warm-started from uniformly logged attempts on previously
+seen foods meet a schedule of unseen foods, many seeds in one vmapped call, and
+the recorded actions are reduced to the paper's measures (when tilted-angled
+(TA) actions are first tried and then adopted on ripe banana, and whether the
+right action is kept on carrot and ripe banana at the end).
+
+References:
+  Gordon, Rajan, Srinivasa and Ye, "Adaptive Robot-Assisted Feeding: An Online
+  Learning Framework for Acquiring Previously-Unseen Food Items" (IROS 2020).
+"""
+
+from __future__ import annotations
+
+import functools
+import io
+import os
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_bite import bandits
+from mjx_bite.bandits.base import Hyper, Prior
+from mjx_bite.env import TableParams, make_schedule, make_table_env, table_params
+from mjx_bite.run import make_run
+from mjx_bite.sweep import auto_chunk_size, default_memory_budget, learner_keys
+
+TA_ACTIONS = (4, 5)  # TA0, TA90
+PHASES = (("banana_unripe", 27), ("banana_ripe", 27), ("carrot", 5), ("banana_ripe", 5))
+WINDOW = 5  # sliding window of the adoption measure
+ADOPT = 4  # TA in >= 4 of 5 (80%)
+ACTION_LABELS = ("VS0", "VS90", "TV0", "TV90", "TA0", "TA90")
+SUMMARY_COLUMNS = (
+    "algorithm", "alpha", "reg", "epsilon", "dim", "num_seeds", "first_ta_median",
+    "seeds_ta_last5_ge80", "carrot_optimal_rate", "ripe_final_optimal_rate",
+    "first_ta_mean", "ta_adopted_median", "seeds_ta_adopted",
+)  # fmt: skip
+
+
+class Learner(NamedTuple):
+    """One learner setting of the protocol (reg is shared by all)."""
+
+    algorithm: str  # "linucb" or "egreedy"
+    alpha: float = 0.0  # LinUCB width (ignored by egreedy)
+    epsilon: float = 0.0  # exploration of egreedy (ignored by linucb)
+
+
+LEARNERS = (
+    Learner("linucb", alpha=0.05),
+    Learner("egreedy", epsilon=0.0),
+    Learner("egreedy", epsilon=0.1),
+)
+
+
+class ProtocolRecord(NamedTuple):
+    """Recorded runs. G learner settings, S seeds, T attempts."""
+
+    actions: np.ndarray  # [G, S, T] int32 chosen action
+    optimal: np.ndarray  # [G, S, T] bool chosen action had the least mean loss
+    losses: np.ndarray  # [G, S, T] float32 realised loss
+
+
+def check_phases(phases: Sequence[tuple[str, int]]) -> tuple[tuple[str, int], ...]:
+    """Validates a 4-phase protocol schedule [(food, attempts), ...]."""
+    phases = tuple((str(f), int(n)) for f, n in phases)
+    if len(phases) != 4:
+        raise ValueError(
+            "the protocol has 4 phases (unseen food, learning food, check food, "
+            f"learning food again); got {len(phases)}: {phases}"
+        )
+    if min(n for _, n in phases) < 1:
+        raise ValueError(f"every phase needs >= 1 attempt, got {phases}")
+    if phases[1][1] < WINDOW:
+        raise ValueError(f"the learning phase needs >= {WINDOW} attempts: {phases}")
+    return phases
+
+
+def protocol_params(
+    features: np.ndarray,
+    success: np.ndarray,
+    valid: np.ndarray,
+    food: np.ndarray,
+    food_names: Sequence[str],
+    phases: Sequence[tuple[str, int]] = PHASES,
+    allowed: np.ndarray | None = None,
+) -> TableParams:
+    """TableParams of the protocol schedule (no cycling: T = total attempts).
+
+    Args:
+      features: [N, d] contexts; success, valid: [N, K, S] outcome table arrays.
+      food: [N] int food index of each instance into food_names.
+      food_names: names of the table's foods.
+      phases: the 4 protocol phases [(food, attempts), ...].
+      allowed: [N] bool instances that may be shown (default all).
+
+    Returns:
+      TableParams; unknown food names raise ValueError (make_schedule).
+    """
+    phases = check_phases(phases)
+    schedule = make_schedule(np.asarray(food), food_names, phases, allowed)
+    return table_params(features, success, valid, schedule)
+
+
+def warm_start_prior(
+    key: jax.Array, params: TableParams, seen: np.ndarray, rows_per_instance: int = 1
+) -> Prior:
+    """Ridge statistics of uniformly logged attempts on seen-food instances.
+
+    Each seen instance gets `rows_per_instance` attempts with a uniform action and
+    the simulated outcome of a uniformly drawn valid noise seed (p = 1/K).
+
+    Args:
+      key: typed PRNG key.
+      params: the table env's params.
+      seen: [N] bool instances of previously seen foods.
+      rows_per_instance: logged attempts per seen instance.
+
+    Returns:
+      Prior for the learners (bias feature included).
+    """
+    seen = np.asarray(seen, bool)
+    if seen.shape != (params.features.shape[0],) or not seen.any():
+        raise ValueError(
+            f"seen must be [N={params.features.shape[0]}] bool with some True"
+        )
+    inst = np.repeat(np.flatnonzero(seen), int(rows_per_instance)).astype(np.int32)
+    num_arms = params.success.shape[1]
+
+    def one(key, i):
+        key_action, key_seed = jax.random.split(key)
+        action = jax.random.randint(key_action, (), 0, num_arms, jnp.int32)
+        valid = params.valid[i, action]
+        s = jax.random.categorical(key_seed, jnp.where(valid, 0.0, -jnp.inf))
+        return action, 1.0 - params.success[i, action, s].astype(jnp.float32)
+
+    keys = jax.random.split(key, inst.size)
+    action, loss = jax.device_get(jax.jit(jax.vmap(one))(keys, jnp.asarray(inst)))
+    return bandits.prior_from_data(
+        np.asarray(params.features)[inst],
+        np.asarray(action),
+        np.asarray(loss),
+        np.full(inst.size, 1.0 / num_arms),
+        num_arms=num_arms,
+    )
+
+
+def run_protocol(
+    params: TableParams,
+    dim: int,
+    learners: Sequence[Learner],
+    reg: float,
+    num_seeds: int,
+    prior: Prior | None = None,
+    base_seed: int = 0,
+    memory_budget: int | None = None,
+) -> ProtocolRecord:
+    """Runs every learner setting for `num_seeds` seeds on the schedule of params.
+
+    Seeds share their keys across settings (common random numbers). One compile per
+    algorithm: its settings x seeds form one learner axis, mapped in vmapped chunks.
+
+    Args:
+      params: TableParams whose schedule fixes the horizon T = phase_end[-1].
+      dim: d.
+      learners: G settings.
+      reg: ridge lambda of every learner.
+      num_seeds: S.
+      prior: warm start shared by all learners, or None.
+      base_seed: learner keys are fold_in(key(base_seed), seed).
+      memory_budget: bytes per chunk (default: half the device memory).
+
+    Returns:
+      ProtocolRecord with [G, S, T] arrays.
+    """
+    horizon = int(params.phase_end[-1])
+    for lr in learners:
+        if lr.algorithm not in bandits.ALGORITHMS:
+            raise ValueError(
+                f"unknown algorithm {lr.algorithm!r}; "
+                f"choose from {sorted(bandits.ALGORITHMS)}"
+            )
+        bandits.validate_hyper(lr.alpha, reg, lr.epsilon)
+    if int(num_seeds) < 1:
+        raise ValueError(f"num_seeds must be >= 1, got {num_seeds}")
+    env = make_table_env(dim, int(params.success.shape[1]))
+    out = [None] * len(learners)
+    for name in dict.fromkeys(lr.algorithm for lr in learners):
+        idx = [g for g, lr in enumerate(learners) if lr.algorithm == name]
+        bandit = bandits.make(name, env.num_arms, dim)
+        settings = np.asarray(
+            [(learners[g].alpha, reg, learners[g].epsilon) for g in idx], np.float32
+        )  # [G_a, 3]
+        hyper = Hyper(*jnp.asarray(np.repeat(settings, num_seeds, axis=0).T))
+        seeds = np.tile(np.arange(num_seeds, dtype=np.uint32), len(idx))
+        budget = memory_budget or default_memory_budget(jax.devices()[0])
+        chunk = auto_chunk_size(bandit, horizon, seeds.size, 1, budget)
+        record = _run_learners(bandit, env, horizon, chunk, base_seed)
+        actions, losses, regret = jax.device_get(
+            record(params, hyper, jnp.asarray(seeds), prior)
+        )
+        # Instantaneous regret is exactly 0 where the arm ties the best mean loss.
+        step = np.diff(regret, axis=1, prepend=0.0)
+        shape = (len(idx), num_seeds, horizon)
+        for j, g in enumerate(idx):
+            out[g] = tuple(a.reshape(shape)[j] for a in (actions, step <= 0.0, losses))
+    return ProtocolRecord(*(np.stack([o[i] for o in out]) for i in range(3)))
+
+
+def _run_learners(bandit, env, horizon, chunk, base_seed):
+    run_one = make_run(bandit, env, horizon, checkpoints=(horizon,), record=True)
+
+    def one(params, prior, xs):
+        hp, seed = xs
+        m = run_one(params, hp, learner_keys(seed[None], base_seed)[0], prior)
+        return m.actions, m.losses, m.regret_trace
+
+    @jax.jit
+    def record(params, hyper, seeds, prior):
+        return jax.lax.map(
+            functools.partial(one, params, prior), (hyper, seeds), batch_size=chunk
+        )
+
+    return record
+
+
+def _first(hit: np.ndarray, never: int) -> np.ndarray:
+    """1-based index of the first True along the last axis, `never` if none."""
+    return np.where(hit.any(-1), hit.argmax(-1) + 1, never)
+
+
+def protocol_metrics(
+    actions: np.ndarray, optimal: np.ndarray, phases: Sequence[tuple[str, int]]
+) -> dict[str, float]:
+    """The paper's measures for one learner setting from recorded runs [S, T].
+
+    Attempts are counted from 1 within the learning phase (phase 2, ripe banana).
+
+    Args:
+      actions: [S, T] int chosen actions, T = total attempts of the phases.
+      optimal: [S, T] bool whether the chosen action was a best expected action.
+      phases: the 4 protocol phases.
+
+    Returns:
+      first_ta_median / _mean: attempts into the learning phase until the first TA
+        (length + 1 if never); ta_adopted_median: the attempt that ends the first
+        window of 5 with >= 4 TA (length + 1 if never); seeds_ta_adopted: fraction
+        of seeds that reach it; seeds_ta_last5_ge80: fraction of seeds with TA in
+        >= 4 of the phase's last 5 attempts; carrot_optimal_rate and
+        ripe_final_optimal_rate: optimal-action rates in phases 3 and 4.
+    """
+    phases = check_phases(phases)
+    actions, optimal = np.asarray(actions), np.asarray(optimal, bool)
+    ends = np.cumsum([n for _, n in phases])
+    if (
+        actions.ndim != 2
+        or actions.shape[1] != ends[-1]
+        or (optimal.shape != actions.shape)
+    ):
+        raise ValueError(
+            f"actions and optimal must both be [S, {ends[-1]}]; got "
+            f"{actions.shape}, {optimal.shape}"
+        )
+    start, length = ends[0], phases[1][1]
+    ta = np.isin(actions[:, start : start + length], TA_ACTIONS)  # [S, n]
+    first = _first(ta, length + 1)
+    counts = np.cumsum(ta, axis=1)
+    window = counts[:, WINDOW - 1 :] - np.pad(counts, ((0, 0), (1, 0)))[:, :-WINDOW]
+    adopted = _first(window >= ADOPT, length + 1 - (WINDOW - 1)) + WINDOW - 1
+    return dict(
+        first_ta_median=float(np.median(first)),
+        first_ta_mean=float(np.mean(first)),
+        ta_adopted_median=float(np.median(adopted)),
+        seeds_ta_adopted=float(np.mean(adopted <= length)),
+        seeds_ta_last5_ge80=float(np.mean(ta[:, -WINDOW:].sum(1) >= ADOPT)),
+        carrot_optimal_rate=float(np.mean(optimal[:, ends[1] : ends[2]])),
+        ripe_final_optimal_rate=float(np.mean(optimal[:, ends[2] : ends[3]])),
+    )
+
+
+def summary_rows(
+    record: ProtocolRecord,
+    learners: Sequence[Learner],
+    reg: float,
+    dim: int,
+    phases: Sequence[tuple[str, int]],
+) -> list[dict]:
+    """One row per learner setting (SUMMARY_COLUMNS; unused hyperparameters None)."""
+    rows = []
+    for g, lr in enumerate(learners):
+        used = bandits.uses(lr.algorithm)
+        row = dict(
+            algorithm=lr.algorithm,
+            alpha=lr.alpha if "alpha" in used else None,
+            reg=float(reg),
+            epsilon=lr.epsilon if "epsilon" in used else None,
+            dim=int(dim),
+            num_seeds=int(record.actions.shape[1]),
+        )
+        row.update(protocol_metrics(record.actions[g], record.optimal[g], phases))
+        rows.append({c: row[c] for c in SUMMARY_COLUMNS})
+    return rows
+
+
+def learner_label(lr: Learner) -> str:
+    """Short legend label, e.g. 'linucb alpha=0.05' or 'egreedy eps=0.1'."""
+    if lr.algorithm == "linucb":
+        return f"linucb alpha={lr.alpha:g}"
+    return f"egreedy eps={lr.epsilon:g}"
+
+
+def plot_action_counts(
+    path: str | os.PathLike,
+    actions: np.ndarray,
+    labels: Sequence[str],
+    phases: Sequence[tuple[str, int]],
+    num_arms: int = 6,
+) -> None:
+    """Cumulative action counts per attempt, median and 10-90% band over seeds.
+
+    One panel per learner; colour = pitch (VS, TV, TA), line style = roll (0, 90).
+
+    Args:
+      path: PNG to write (atomically).
+      actions: [G, S, T] int recorded actions.
+      labels: G panel titles.
+      phases: the schedule, drawn as vertical lines.
+      num_arms: K.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mjx_bite.io import atomic_write_bytes
+
+    actions = np.asarray(actions)
+    num_panels, _, horizon = actions.shape
+    attempts = np.arange(1, horizon + 1)
+    colours = ("tab:blue", "tab:orange", "tab:green")
+    fig, axes = plt.subplots(
+        1, num_panels, figsize=(4.2 * num_panels, 3.6), dpi=120, squeeze=False,
+        sharey=True,
+    )  # fmt: skip
+    for ax, acts, label in zip(axes[0], actions, labels, strict=True):
+        for a in range(num_arms):
+            cum = np.cumsum(acts == a, axis=1)  # [S, T]
+            lo, med, hi = np.percentile(cum, [10, 50, 90], axis=0)
+            colour = colours[(a // 2) % len(colours)]
+            name = ACTION_LABELS[a] if a < len(ACTION_LABELS) else f"a{a}"
+            ax.plot(attempts, med, "-" if a % 2 == 0 else "--", color=colour,
+                    label=name, lw=1.5)  # fmt: skip
+            ax.fill_between(attempts, lo, hi, color=colour, alpha=0.12, lw=0)
+        for end in np.cumsum([n for _, n in phases])[:-1]:
+            ax.axvline(end + 0.5, color="0.5", lw=0.8, ls=":")
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("attempt")
+    axes[0, 0].set_ylabel("cumulative count (median, 10-90%)")
+    axes[0, -1].legend(fontsize=7, loc="upper left")
+    fig.suptitle(" | ".join(f"{f} x{n}" for f, n in phases), fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())

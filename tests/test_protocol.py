@@ -1,0 +1,113 @@
+"""Robot protocol: metrics on fixed action sequences, runs on a hand-made table."""
+
+import numpy as np
+import pytest
+
+from mjx_bite import protocol
+from mjx_bite.protocol import Learner
+
+NAMES = ("apple", "banana_unripe", "banana_ripe", "carrot")
+
+
+def small_table(num_per_food=3, num_seeds=4):
+    """Deterministic outcomes: ripe banana only TA works, carrot only VS90, unripe
+    banana VS0 and TA0 half the time, apple (seen) only TV0."""
+    rng = np.random.default_rng(0)
+    food = np.repeat(np.arange(4), num_per_food)
+    n = food.size
+    success = np.zeros((n, 6, num_seeds), bool)
+    success[food == 0, 2] = True
+    success[food == 1, 0, : num_seeds // 2] = True
+    success[food == 1, 4, : num_seeds // 2] = True
+    success[food == 2, 4] = True
+    success[food == 2, 5] = True
+    success[food == 3, 1] = True
+    valid = np.ones_like(success)
+    features = np.eye(4, dtype=np.float32)[food] + 0.05 * rng.normal(size=(n, 4))
+    return features.astype(np.float32), success, valid, food
+
+
+def test_metrics_on_fixed_action_sequences():
+    phases = [("a", 2), ("b", 6), ("c", 2), ("d", 2)]
+    actions = np.zeros((2, 12), np.int32)
+    actions[0, 2:8] = [0, 0, 4, 4, 5, 4]  # first TA at attempt 3; 4/5 TA at 6
+    actions[1, 2:8] = [0, 1, 2, 3, 0, 1]  # never TA
+    optimal = np.zeros((2, 12), bool)
+    optimal[0, 8:12] = [True, True, True, False]
+    optimal[1, 8:12] = [False, True, False, False]
+    m = protocol.protocol_metrics(actions, optimal, phases)
+    assert m["first_ta_median"] == 5.0  # median of 3 and 7 (never: 6 + 1)
+    assert m["first_ta_mean"] == 5.0
+    assert m["ta_adopted_median"] == 6.5  # median of 6 and 7 (never)
+    assert m["seeds_ta_adopted"] == 0.5
+    assert m["seeds_ta_last5_ge80"] == 0.5  # seed 0: 0,4,4,5,4
+    assert m["carrot_optimal_rate"] == 0.75
+    assert m["ripe_final_optimal_rate"] == 0.25
+    # Only 3 TA in the last 5 -> not adopted at the end.
+    actions[0, 2:8] = [4, 4, 4, 4, 0, 0]
+    m = protocol.protocol_metrics(actions, optimal, phases)
+    assert m["first_ta_median"] == 4.0  # median of 1 and 7
+    assert m["ta_adopted_median"] == 6.0  # seed 0 adopted at 5, seed 1 never (7)
+    assert m["seeds_ta_last5_ge80"] == 0.0
+
+
+def test_bad_inputs():
+    features, success, valid, food = small_table()
+    with pytest.raises(ValueError, match="unknown food.*durian"):
+        protocol.protocol_params(
+            features, success, valid, food, NAMES,
+            [("banana_unripe", 5), ("durian", 5), ("carrot", 2), ("banana_ripe", 2)],
+        )  # fmt: skip
+    with pytest.raises(ValueError, match="4 phases"):
+        protocol.protocol_params(features, success, valid, food, NAMES, [("carrot", 5)])
+    with pytest.raises(ValueError, match=r"\[S, 12\]"):
+        protocol.protocol_metrics(
+            np.zeros((2, 11)),
+            np.zeros((2, 11)),
+            [("a", 2), ("b", 6), ("c", 2), ("d", 2)],
+        )
+    params = protocol.protocol_params(features, success, valid, food, NAMES)
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        protocol.run_protocol(params, 4, [Learner("ucb2")], 100.0, 2)
+    with pytest.raises(ValueError, match="epsilon"):
+        protocol.run_protocol(params, 4, [Learner("egreedy", epsilon=2.0)], 100.0, 2)
+
+
+def test_protocol_runs_and_metrics_follow_the_table(tmp_path, key):
+    features, success, valid, food = small_table()
+    params = protocol.protocol_params(features, success, valid, food, NAMES)
+    prior = protocol.warm_start_prior(key, params, food == 0, rows_per_instance=4)
+    learners = protocol.LEARNERS
+    record = protocol.run_protocol(params, 4, learners, 1.0, 6, prior=prior)
+    assert record.actions.shape == (3, 6, 64) and record.optimal.shape == (3, 6, 64)
+    # Ripe banana: optimal iff TA; carrot: optimal iff VS90 (the table's only success).
+    ripe = np.r_[27:54, 59:64]
+    np.testing.assert_array_equal(
+        record.optimal[:, :, ripe], np.isin(record.actions[:, :, ripe], (4, 5))
+    )
+    np.testing.assert_array_equal(
+        record.optimal[:, :, 54:59], record.actions[:, :, 54:59] == 1
+    )
+    np.testing.assert_array_equal(
+        record.losses[:, :, ripe], ~record.optimal[:, :, ripe]
+    )
+    # Seeds are keyed by index: the first 3 of 6 equal a 3-seed run.
+    fewer = protocol.run_protocol(params, 4, learners, 1.0, 3, prior=prior)
+    np.testing.assert_array_equal(fewer.actions, record.actions[:, :3])
+    rows = protocol.summary_rows(record, learners, 1.0, 4, protocol.PHASES)
+    assert [r["algorithm"] for r in rows] == ["linucb", "egreedy", "egreedy"]
+    assert list(rows[0]) == list(protocol.SUMMARY_COLUMNS)
+    assert rows[0]["epsilon"] is None and rows[1]["alpha"] is None
+    assert rows[0]["ripe_final_optimal_rate"] >= 0.8  # LinUCB adopts TA
+    assert rows[0]["first_ta_median"] <= 10
+    png = tmp_path / "counts.png"
+    labels = [protocol.learner_label(lr) for lr in learners]
+    protocol.plot_action_counts(png, record.actions, labels, protocol.PHASES)
+    assert png.stat().st_size > 1000
+
+
+def test_warm_start_prior_needs_seen_instances(key):
+    features, success, valid, food = small_table()
+    params = protocol.protocol_params(features, success, valid, food, NAMES)
+    with pytest.raises(ValueError, match="seen"):
+        protocol.warm_start_prior(key, params, np.zeros(12, bool))
