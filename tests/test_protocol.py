@@ -1,9 +1,14 @@
 """Robot protocol: metrics on fixed action sequences, runs on a hand-made table."""
 
+from typing import NamedTuple
+
 import numpy as np
+import pandas as pd
 import pytest
 
 from mjx_bite import protocol
+from mjx_bite.commands import protocol as command
+from mjx_bite.configs_loader import load_config_file
 from mjx_bite.protocol import Learner
 
 NAMES = ("apple", "banana_unripe", "banana_ripe", "carrot")
@@ -111,3 +116,65 @@ def test_warm_start_prior_needs_seen_instances(key):
     params = protocol.protocol_params(features, success, valid, food, NAMES)
     with pytest.raises(ValueError, match="seen"):
         protocol.warm_start_prior(key, params, np.zeros(12, bool))
+
+
+class FakeTable(NamedTuple):
+    """The OutcomeTable fields the protocol reads."""
+
+    success: np.ndarray
+    valid: np.ndarray
+    food: np.ndarray
+    food_names: tuple
+
+
+class FakeContexts(NamedTuple):
+    """The ContextTable fields the protocol reads."""
+
+    features: np.ndarray
+    instance: np.ndarray
+    seen: np.ndarray
+    background: np.ndarray
+
+
+def small_config(dim=4):
+    cfg = load_config_file("configs/protocol.py")
+    cfg.unlock()
+    cfg.dim, cfg.num_seeds = dim, 3
+    cfg.featurizer.dims = (4, 8)
+    return cfg
+
+
+def test_config_loads_with_nested_sim_and_featurizer():
+    cfg = load_config_file("configs/protocol.py")
+    assert cfg.reg == 100.0 and cfg.dim == 128 and cfg.num_seeds == 1000
+    assert "num_instances" in cfg.sim and "dims" in cfg.featurizer
+    assert "sim" not in cfg.featurizer
+    s = command.typed(cfg)
+    assert s["phases"] == protocol.PHASES and s["learners"] == protocol.LEARNERS
+
+
+def test_command_writes_summary_and_plot(tmp_path):
+    features, success, valid, food = small_table()
+    table = FakeTable(success, valid, food, NAMES)
+    order = np.arange(12)[::-1]  # contexts in another row order than the table
+    ctx = FakeContexts(
+        features[order], order, (food == 0)[order], np.full(12, "isolated")
+    )
+    flags = dict(outcome_table=table, contexts=ctx)
+    command.run(small_config(), tmp_path, tmp_path / "cache", flags)
+    summary = pd.read_csv(tmp_path / "protocol_summary.csv")
+    assert list(summary.columns) == list(protocol.SUMMARY_COLUMNS)
+    assert len(summary) == 3 and (summary.num_seeds == 3).all()
+    for name in ("protocol_actions.png", "config.json", "provenance.json"):
+        assert (tmp_path / name).stat().st_size > 0
+    with np.load(tmp_path / "protocol_actions.npz") as f:
+        assert f["actions"].shape == (3, 3, 64)
+
+
+def test_command_rejects_bad_config_before_compute(tmp_path):
+    with pytest.raises(ValueError, match="dim=5 is not a featurizer width"):
+        command.typed(small_config(dim=5))
+    features, success, valid, food = small_table()
+    table = FakeTable(success, valid, food, ("apple", "durian", "kiwi", "carrot"))
+    with pytest.raises(ValueError, match="lacks"):
+        command.run(small_config(), tmp_path, None, dict(outcome_table=table))

@@ -1,0 +1,49 @@
+"""Robot protocol config (`mjx-bite protocol`): schedule, learners, scale.
+
+The nested `sim` (configs/sim.py) fixes the outcome table and `featurizer`
+(configs/featurizer.py, its own nested sim removed: the protocol's `sim` is the
+one used) the contexts, so `--config.sim.num_instances=...` and
+`--config.featurizer.train.epochs=...` reach both stages. CPU default d = 128;
+full scale (GPU): --config.dim=2048.
+"""
+
+import pathlib
+
+from ml_collections import config_dict
+
+from mjx_bite.configs_loader import load_sibling
+
+_HERE = pathlib.Path(__file__).resolve().parent
+
+
+def get_config() -> config_dict.ConfigDict:
+    """Default protocol settings (the published robot experiment)."""
+    cfg = config_dict.ConfigDict()
+    if (_HERE / "sim.py").exists():
+        cfg.sim = load_sibling(__file__, "sim.py")
+    if (_HERE / "featurizer.py").exists():
+        featurizer = load_sibling(__file__, "featurizer.py")
+        if "sim" in featurizer:
+            del featurizer["sim"]
+        cfg.featurizer = featurizer
+    # (food, attempts): unseen under-ripe banana, ripe banana, carrot, ripe banana.
+    cfg.phases = (
+        ("banana_unripe", 27),
+        ("banana_ripe", 27),
+        ("carrot", 5),
+        ("banana_ripe", 5),
+    )
+    cfg.backgrounds = ("isolated", "wall", "lettuce")  # instances the schedule shows
+    cfg.learners = (
+        config_dict.ConfigDict(dict(algorithm="linucb", alpha=0.05, epsilon=0.0)),
+        config_dict.ConfigDict(dict(algorithm="egreedy", alpha=0.0, epsilon=0.0)),
+        config_dict.ConfigDict(dict(algorithm="egreedy", alpha=0.0, epsilon=0.1)),
+    )
+    cfg.reg = 100.0
+    cfg.dim = 128  # context width d (2048 at full scale); must be a featurizer dim
+    cfg.num_seeds = 1000
+    cfg.seed = 0
+    cfg.warm_start = True  # prior from uniformly logged attempts on seen foods
+    cfg.prior_rows_per_instance = 1
+    cfg.memory_budget_gb = 0.0  # per chunk; 0: half the device memory
+    return cfg
