@@ -248,3 +248,44 @@ def build_logged(
         )
     env = make_logged_env(dim, num_arms, None if horizon is None else int(horizon))
     return env, params, None
+
+
+def build_table(
+    env_cfg: Any, dim: int, num_arms: int, cache_dir
+) -> tuple[Env, TableParams, Any]:
+    """ENV_BUILDERS entry "table": simulated outcome table + contexts of width d.
+
+    env_cfg fields: sim (configs/sim.py), featurizer (configs/featurizer.py),
+    optional phases [(food or foods, rounds), ...] (default: one phase over every
+    food), optional show ("all" or "unseen": instances the schedule may show,
+    default "all"), optional warm_start (default True: a prior from one uniformly
+    logged attempt per seen-food instance, seed env_cfg.get("seed", 0)).
+
+    Returns:
+      (Env, TableParams, Prior or None).
+    """
+    from mjx_bite.commands import protocol as command
+    from mjx_bite.protocol import warm_start_prior
+
+    if num_arms != 6:
+        raise ValueError(f"the outcome table has 6 actions, got num_arms={num_arms}")
+    dims = tuple(int(d) for d in env_cfg.featurizer.dims)
+    if dim not in dims:
+        raise ValueError(f"dim={dim} is not a featurizer width; featurizer.dims={dims}")
+    show = str(env_cfg.get("show", "all"))
+    if show not in ("all", "unseen"):
+        raise ValueError(f"show must be 'all' or 'unseen', got {show!r}")
+    table = command.outcome_table(env_cfg, cache_dir, {})
+    ctx = command.context_table(env_cfg, table, dim, cache_dir, {})
+    order = np.argsort(np.asarray(ctx.instance))
+    features = np.asarray(ctx.features, np.float32)[order]
+    seen = np.asarray(ctx.seen, bool)[order]
+    phases = env_cfg.get("phases", None) or ((tuple(table.food_names), 1),)
+    allowed = ~seen if show == "unseen" else None
+    schedule = make_schedule(table.food, table.food_names, phases, allowed)
+    params = table_params(features, table.success, table.valid, schedule)
+    prior = None
+    if bool(env_cfg.get("warm_start", True)) and seen.any():
+        key = jax.random.key(int(env_cfg.get("seed", 0)))
+        prior = warm_start_prior(key, params, seen)
+    return make_table_env(dim, num_arms), params, prior

@@ -78,3 +78,30 @@ def test_linucb_learns_the_table():
     run = jax.jit(make_run(bandit, env, 300, checkpoints=log_checkpoints(300, 5)))
     m = run(params, bandits.Hyper(alpha=0.1, reg=1.0), jax.random.key(0), None)
     assert float(m.optimal_frac) > 0.7
+
+
+def test_table_builder_from_cached_stages(monkeypatch):
+    """build_table (ENV_BUILDERS "table") over stand-ins of the cached stages."""
+    from types import SimpleNamespace
+
+    from ml_collections import ConfigDict
+
+    from mjx_bite.commands import protocol as command
+    from mjx_bite.env import build_table
+
+    food, success, valid, features = small_table()
+    table = SimpleNamespace(success=success, valid=valid, food=food, food_names=NAMES)
+    order = np.arange(12)[::-1]
+    ctx = SimpleNamespace(
+        features=features[order], instance=order, seen=food[order] < 2
+    )
+    monkeypatch.setattr(command, "outcome_table", lambda cfg, cache, flags: table)
+    monkeypatch.setattr(command, "context_table", lambda cfg, t, d, cache, f: ctx)
+    cfg = ConfigDict(dict(featurizer=dict(dims=(3, 8)), show="unseen"))
+    env, params, prior = build_table(cfg, 3, 6, None)
+    np.testing.assert_allclose(params.features, features)
+    assert set(np.asarray(params.pool[0, : int(params.pool_size[0])])) == {8, 9, 10, 11}
+    assert prior is not None and prior.xx.shape == (6, 4, 4)
+    assert float(prior.xx[:, 0, 0].sum()) == pytest.approx(8 * 6)  # 8 rows, 1/p = 6
+    with pytest.raises(ValueError, match="not a featurizer width"):
+        build_table(cfg, 5, 6, None)
