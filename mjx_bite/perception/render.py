@@ -92,10 +92,14 @@ class Crop(NamedTuple):
 
 
 @functools.cache
+def _mj_model() -> mujoco.MjModel:
+    # the compiled C model is a constant; JAX arrays are made per trace below
+    return mujoco.MjModel.from_xml_string(_SCENE_XML)
+
+
 def make_scene() -> tuple[mjx.Model, mjx.Data]:
-    """Compiles the camera scene once; returns the MJX model and its data."""
-    mj_model = mujoco.MjModel.from_xml_string(_SCENE_XML)
-    model = mjx.put_model(mj_model)
+    """The camera scene as an MJX model and data (no caching of JAX values)."""
+    model = mjx.put_model(_mj_model())
     return model, mjx.make_data(model)
 
 
@@ -199,7 +203,7 @@ def _food_colour(key, local, look: Appearance, num_pixels: int) -> jax.Array:
     dist2 = jnp.sum(jnp.square(local[:, None, :2] - spots[None]), axis=-1)
     weight = jnp.exp(-dist2 / jnp.square(look.spot_radius))
     weight = jnp.max(jnp.where(active[None], weight, 0.0), axis=1)
-    colour = base + weight[:, None] * (look.spot_rgb - base)
+    colour = base[None] + weight[:, None] * (look.spot_rgb - base)[None]
     coord = jnp.where(look.stripe_across > 0.5, local[:, 0], local[:, 1])
     phase = jax.random.uniform(k_phase, (), jnp.float32, 0.0, 2.0 * jnp.pi)
     stripes = 1.0 + look.stripe_amp * jnp.sin(jnp.pi * look.stripe_freq * coord + phase)
@@ -252,13 +256,13 @@ def render_one(
     with jax.numpy_rank_promotion("allow"), jax.numpy_dtype_promotion("standard"):
         dist, gid = jax.vmap(lambda v: mjx.ray(model, data, cam, v))(dirs)
     dist = jnp.where(dist < 0.0, cam_h / -dirs[:, 2], dist)  # safety: plate at z=0
-    hit = cam + dist[:, None] * dirs
+    hit = cam[None] + dist[:, None] * dirs
     depth = dist * -dirs[:, 2]  # along the optical axis
 
     food_pos = pos[FOOD0]
-    local = (hit - food_pos) @ _rot_z(inst.yaw) / inst.half_size
+    local = (hit - food_pos[None]) @ _rot_z(inst.yaw) / inst.half_size[None]
     food_rgb = _food_colour(k_food, local, look, res * res)
-    leaf_local = (hit - pos[LEAF]) @ _rot_z(leaf_yaw)
+    leaf_local = (hit - pos[LEAF][None]) @ _rot_z(leaf_yaw)
     veins = 1.0 + 0.08 * jnp.sin(
         60.0 * leaf_local[:, 1] + 20.0 * jnp.abs(leaf_local[:, 0])
     )

@@ -108,7 +108,7 @@ class SpaNet(eqx.Module):
         """Penultimate features [d] of one crop rgbd [R, R, 4]."""
         mean = jax.lax.stop_gradient(self.in_mean)
         std = jax.lax.stop_gradient(self.in_std)
-        h = jnp.transpose((rgbd - mean) / std, (2, 0, 1))  # [C, R, R]
+        h = jnp.transpose((rgbd - mean[None, None]) / std[None, None], (2, 0, 1))
         for conv in self.convs:
             h = jax.nn.relu(conv(h))
         h = jax.nn.relu(self.dense1(h.reshape(-1)))

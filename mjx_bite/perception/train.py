@@ -137,9 +137,9 @@ def _augment(key: jax.Array, rgbd: jax.Array, endpoints: jax.Array):
     flip_x, flip_y, swap = jax.random.bernoulli(key, 0.5, (3,))
     pts = endpoints.reshape(2, 2)
     rgbd = jnp.where(flip_x, rgbd[:, ::-1], rgbd)
-    pts = jnp.where(flip_x, pts * jnp.array([-1.0, 1.0]), pts)
+    pts = jnp.where(flip_x, pts * jnp.array([[-1.0, 1.0]]), pts)
     rgbd = jnp.where(flip_y, rgbd[::-1], rgbd)
-    pts = jnp.where(flip_y, pts * jnp.array([1.0, -1.0]), pts)
+    pts = jnp.where(flip_y, pts * jnp.array([[1.0, -1.0]]), pts)
     rgbd = jnp.where(swap, jnp.transpose(rgbd, (1, 0, 2)), rgbd)
     pts = jnp.where(swap, pts[:, ::-1], pts)
     return rgbd, pts.reshape(4)
@@ -151,7 +151,8 @@ def _step(params, static, optimizer, weights, opt_state, key, rgbd, targets):
     rgbd, ends = jax.vmap(_augment)(keys, rgbd, targets.endpoints)
     targets = targets._replace(endpoints=ends)
     loss, grads = jax.value_and_grad(_loss)(params, static, rgbd, targets, weights)
-    updates, opt_state = optimizer.update(grads, opt_state, params)
+    with jax.numpy_dtype_promotion("standard"):  # optax mixes int32 counts in
+        updates, opt_state = optimizer.update(grads, opt_state, params)
     return optax.apply_updates(params, updates), opt_state, loss
 
 
@@ -160,7 +161,8 @@ def _heldout_mae(params, static, rgbd, success):
     out = spanet.predict(eqx.combine(params, static), rgbd)
     err = jnp.abs(jax.nn.sigmoid(out.success_logits) - success)
     known = ~jnp.isnan(success)
-    return jnp.sum(jnp.where(known, err, 0.0)) / jnp.maximum(jnp.sum(known), 1)
+    count = jnp.maximum(jnp.sum(known.astype(jnp.float32)), 1.0)
+    return jnp.sum(jnp.where(known, err, 0.0)) / count
 
 
 def train_spanet(

@@ -1,0 +1,80 @@
+"""Featurizer network and training: shapes, brief training, unseen exclusion."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_bite.perception import spanet, table, train
+
+from .conftest import TINY_TRAIN
+
+
+@pytest.mark.parametrize("dim", [1, 32])
+def test_untrained_shapes(key, dim):
+    net = spanet.SpaNet(key, dim, 8, channels=(4,), hidden=8)
+    out = spanet.predict(net, jnp.zeros((3, 8, 8, 4), jnp.float32))
+    assert net.dim == dim
+    assert out.features.shape == (3, dim) and out.success_logits.shape == (3, 6)
+    assert out.endpoints.shape == (3, 4) and out.food_logits.shape == (3, 0)
+    assert bool(jnp.all(out.features >= 0.0))
+
+
+def test_bad_network_args(key):
+    with pytest.raises(ValueError, match="divisible"):
+        spanet.SpaNet(key, 4, 10, channels=(4, 4))
+    with pytest.raises(ValueError, match="dim"):
+        spanet.SpaNet(key, 0, 8, channels=(4,))
+
+
+def _targets(tbl, centre):
+    rates = table.success_rate(tbl).astype(np.float32)
+    ends = train.endpoint_targets(tbl.half_size, tbl.yaw, tbl.xy, centre, 0.045)
+    return train.Targets(rates, ends, np.asarray(tbl.food, np.int32))
+
+
+def test_briefly_trained(key, tiny_table, tiny_crops):
+    rgbd, centre = tiny_crops
+    tgt = _targets(tiny_table, centre)
+    res = train.train_spanet(key, 4, rgbd, tgt, TINY_TRAIN, heldout=(rgbd, tgt.success))
+    assert res.train_loss.shape == (TINY_TRAIN.epochs,)
+    assert res.heldout_mae.shape == (TINY_TRAIN.epochs,)
+    assert np.isfinite(res.train_loss).all()
+    feats, pred = train.apply_spanet(res.net, rgbd, chunk_size=16)
+    assert feats.shape == (len(rgbd), 4) and pred.shape == (len(rgbd), 6)
+    assert np.all((pred >= 0) & (pred <= 1))
+    np.testing.assert_array_equal(res.net.in_mean.shape, (4,))
+
+
+def test_endpoint_targets_known_answer():
+    ends = train.endpoint_targets(
+        np.array([[0.02, 0.01, 0.01]]),
+        np.array([0.0]),
+        np.array([[0.01, 0.0]]),
+        np.array([[0.0, 0.0]]),
+        0.04,
+    )
+    np.testing.assert_allclose(ends, [[0.75, 0.0, -0.25, 0.0]], atol=1e-6)
+
+
+def test_split_excludes_unseen(key):
+    food = np.repeat(np.arange(3), 8)
+    seen = food != 1
+    split = train.split_instances(key, food, seen, 0.25)
+    assert np.all(split[~seen] == "test")
+    for f in (0, 2):
+        assert np.sum((food == f) & (split == "test")) == 2
+    again = train.split_instances(key, food, seen, 0.25)
+    np.testing.assert_array_equal(split, again)
+    with pytest.raises(ValueError, match="test_fraction"):
+        train.split_instances(key, food, seen, 1.0)
+
+
+def test_augment_moves_endpoints_with_image():
+    img = jnp.zeros((8, 8, 4), jnp.float32).at[1, 6, 0].set(1.0)  # row y=1, col x=6
+    u = (np.arange(8) + 0.5) / 8 * 2 - 1
+    ends = jnp.array([u[6], u[1], 0.0, 0.0], jnp.float32)
+    for seed in range(8):
+        out, pts = train._augment(jax.random.key(seed), img, ends)
+        row, col = np.unravel_index(np.argmax(np.asarray(out[..., 0])), (8, 8))
+        np.testing.assert_allclose(pts[:2], [u[col], u[row]], atol=1e-6)
