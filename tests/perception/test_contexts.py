@@ -1,0 +1,174 @@
+"""Context tables: normalisation, variants, metrics, files, caches, command."""
+
+import importlib.util
+import pathlib
+
+import numpy as np
+import pytest
+
+from mjx_bite.perception import contexts, pipeline
+
+from .conftest import tiny_spec
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+
+
+def test_normalise_and_variants(key):
+    x = np.abs(np.random.default_rng(0).normal(size=(30, 16)))
+    train = np.arange(30) < 20
+    z = contexts.normalise(x, train)
+    np.testing.assert_allclose(np.linalg.norm(z[train], axis=1).mean(), 1.0, rtol=1e-5)
+    pca = contexts.pca_features(x, train, (4, 16))
+    assert pca[4].shape == (30, 4) and pca[16].shape == (30, 16)  # 16 < 20 rows ok
+    big = contexts.pca_features(
+        np.abs(np.random.default_rng(1).normal(size=(30, 40))), train, (32,)
+    )
+    assert big[32].shape == (30, 32) and np.isfinite(big[32]).all()  # d > rows
+    r1 = contexts.randproj_features(key, x, train, (8,))
+    r2 = contexts.randproj_features(key, x, train, (8,))
+    np.testing.assert_array_equal(r1[8], r2[8])
+    with pytest.raises(ValueError, match="exceeds"):
+        contexts.pca_features(x, train, (17,))
+
+
+def _ctx(features, food, split, pred):
+    n = len(food)
+    return contexts.ContextTable(
+        features=np.asarray(features, np.float32),
+        food=np.asarray(food),
+        background=np.full(n, "isolated"),
+        instance=np.arange(n),
+        seen=np.ones(n, bool),
+        split=np.asarray(split),
+        pred_success=pred,
+    )
+
+
+def test_metrics_known_answers():
+    food = np.array(["a", "a", "a", "b", "b", "b"])
+    split = np.array(["train", "train", "test"] * 2)
+    feats = np.array([[1, 0], [1, 0.1], [0.9, 0], [0, 1], [0.1, 1], [0, 0.9]])
+    rates = np.zeros((6, 6), np.float32)
+    rates[:, 0] = [1, 0, 1, 0, 0, 0]
+    rates[:, 5] = [0, 0, 0, 1, 1, 1]
+    pred = np.zeros((6, 6), np.float32)
+    pred[:3, 0] = 1.0
+    pred[3:, 5] = 1.0
+    ctx = _ctx(feats, food, split, pred)
+    assert contexts.probe_accuracy(ctx) == 1.0
+    mae, mae_food = contexts.heldout_mae(ctx, rates)
+    assert mae == 0.0 and mae_food == pytest.approx(0.5 / 6 / 2)
+    rows = contexts.baseline_rows(ctx, rates, dim=2)
+    assert [r["food"] for r in rows] == ["a", "b"]
+    assert rows[0]["expected_success"] == pytest.approx(2 / 3)
+    assert rows[1]["expected_success"] == 1.0 and rows[1]["oracle_success"] == 1.0
+
+
+def test_save_load_roundtrip(tmp_path):
+    ctx = _ctx(np.eye(3), ["a", "b", "c"], ["train"] * 3, np.zeros((3, 6), np.float32))
+    contexts.save_contexts(tmp_path / "c.npz", ctx)
+    back = contexts.load_contexts(tmp_path / "c.npz")
+    for f in contexts.ContextTable._fields:
+        np.testing.assert_array_equal(getattr(back, f), getattr(ctx, f))
+    assert back.food.dtype.kind == "U"
+
+
+def test_featurize_caches_and_excludes_unseen(tiny_table, tmp_path):
+    spec = tiny_spec()
+    first = pipeline.featurize(tiny_table, spec, tmp_path)
+    assert not any(first.hits.values())
+    for d in spec.dims:
+        ctx = first.contexts[d]
+        assert ctx.features.shape == (len(tiny_table.food), d)
+        assert np.isfinite(ctx.features).all()
+        assert first.pca[d].features.shape == ctx.features.shape
+        assert first.randproj[d].features.shape == ctx.features.shape
+        unseen = ctx.food == "banana_ripe"
+        assert unseen.any() and not ctx.seen[unseen].any()
+        assert np.all(ctx.split[unseen] == "test")
+    again = pipeline.featurize(tiny_table, spec, tmp_path)  # cache hit everywhere
+    assert all(again.hits.values())
+    for d in spec.dims:
+        np.testing.assert_array_equal(
+            again.contexts[d].features, first.contexts[d].features
+        )
+    changed = pipeline.featurize(
+        tiny_table, spec._replace(train=spec.train._replace(epochs=1)), tmp_path
+    )
+    assert changed.hits["renders"] and not changed.hits["contexts"]
+    assert not any(v for k, v in changed.hits.items() if k.startswith("spanet"))
+
+    # unseen crops never reach training: garbage there leaves every network and
+    # every seen instance's features unchanged (no cache: fresh training)
+    no_cache = pipeline.featurize(tiny_table, spec, None)
+    unseen = first.contexts[4].food == "banana_ripe"
+    spoiled = no_cache.rgbd.copy()
+    spoiled[unseen] = 0.5
+    orig = pipeline.render_crops
+
+    def fake_render(spec_, table_, cache_, progress_):
+        rgbd, centre, key, hit = orig(spec_, table_, cache_, progress_)
+        return spoiled, centre, key, hit
+
+    pipeline.render_crops = fake_render
+    try:
+        other = pipeline.featurize(tiny_table, spec, None)
+    finally:
+        pipeline.render_crops = orig
+    for d in spec.dims:
+        np.testing.assert_allclose(
+            other.contexts[d].features[~unseen],
+            no_cache.contexts[d].features[~unseen],
+            atol=1e-6,
+        )
+
+
+def test_bad_spec(tiny_table):
+    with pytest.raises(ValueError, match="unseen foods"):
+        pipeline.validate(tiny_spec(unseen=("durian",)), tiny_table)
+    with pytest.raises(ValueError, match="every food is unseen"):
+        pipeline.validate(tiny_spec(unseen=tiny_table.food_names), tiny_table)
+    with pytest.raises(ValueError, match="dims"):
+        pipeline.validate(tiny_spec(dims=(0,)), tiny_table)
+
+
+def _config(variant=None):
+    path = REPO / "configs" / "featurizer.py"
+    spec = importlib.util.spec_from_file_location("featurizer_cfg", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.get_config(variant)
+
+
+def test_config_variants():
+    cfg = _config()
+    assert tuple(cfg.unseen) == ("banana", "banana_unripe", "banana_ripe")
+    assert tuple(cfg.dims) == (32, 64, 128, 256, 512, 1024, 2048)
+    assert "num_instances" in cfg.sim
+    assert tuple(_config("paper").unseen) == ("banana", "apple", "grape")
+
+
+def test_command_writes_files(tiny_table, tmp_path):
+    from mjx_bite.commands import featurize
+
+    cfg = _config()
+    spec = tiny_spec()
+    cfg.dims, cfg.unseen, cfg.render_chunk = spec.dims, spec.unseen, spec.render_chunk
+    cfg.render.resolution = spec.render.resolution
+    cfg.train.update(dict(epochs=2, batch_size=8, channels=(4,), hidden=8))
+    out = tmp_path / "out"
+    featurize.run(cfg, out, tmp_path / "cache", {"outcome_table": tiny_table})
+    for d in spec.dims:
+        for name in (f"contexts_d{d}", f"contexts_pca_d{d}", f"contexts_randproj_d{d}"):
+            ctx = contexts.load_contexts(out / f"{name}.npz")
+            assert ctx.features.shape == (len(tiny_table.food), d)
+            assert ctx.features.dtype == np.float32 and ctx.pred_success.shape[1] == 6
+    header = (out / "baseline.csv").read_text().splitlines()[0]
+    assert header == "food,dim,expected_success,oracle_success"
+    for name in (
+        "metrics.csv",
+        "training_curves.png",
+        "example_crops.png",
+        "config.json",
+    ):
+        assert (out / name).exists()
