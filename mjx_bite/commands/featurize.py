@@ -64,9 +64,21 @@ def outcome_table(sim_config, cache_dir: pathlib.Path, flags: dict):
     """The simulation's OutcomeTable: flags["outcome_table"] or the cached sim."""
     if flags.get("outcome_table") is not None:
         return flags["outcome_table"]
+    from mjx_bite import outcomes
     from mjx_bite.commands import simulate
 
-    return simulate.load_or_simulate(sim_config, cache_dir)
+    load = getattr(simulate, "load_or_simulate", None)
+    if load is not None:
+        return load(sim_config, cache_dir)
+    spec, library, params, chunk = simulate.typed(sim_config)
+    table, _, _ = outcomes.build_table(
+        spec,
+        library,
+        params,
+        chunk,
+        cache_dir=None if cache_dir is None else pathlib.Path(cache_dir),
+    )
+    return table
 
 
 def _tqdm_factory(bars: list):

@@ -1,0 +1,115 @@
+"""Times `mjx-bite featurize` on the 2-core CPU and reports its quality numbers.
+
+usage: PYTHONPATH=. python scripts/bench_featurize.py [--synthetic N] [--dims 32,64,128]
+           [--epochs E] [--report FILE] [--jax-cache DIR]
+
+Runs the featurize command (fresh perception cache) on the simulation's table at
+configs/sim.py's default instance count, or with --synthetic N on the synthetic
+stand-in table (mjx_bite/perception/synthetic.py, N instances per food and
+background, 8 seeds). Prints one markdown table (wall time, then per width:
+held-out success MAE of the network and of the per-food mean, nearest-centroid
+probe accuracy, SPANet-baseline expected success on each unseen food) and
+appends it to --report. --jax-cache defaults to a fresh folder (cold compiles).
+"""
+
+import argparse
+import os
+import pathlib
+import tempfile
+import time
+
+parser = argparse.ArgumentParser()
+parser.add_argument("--synthetic", type=int, default=0)
+parser.add_argument("--dims", default="32,64,128,256,512,1024,2048")
+parser.add_argument("--epochs", type=int, default=0, help="0: config default")
+parser.add_argument("--variant", default="", help="featurizer config variant")
+parser.add_argument("--report", default="bench_featurize.md")
+parser.add_argument("--jax-cache", default="")
+args = parser.parse_args()
+
+import jax  # noqa: E402
+
+tmp = pathlib.Path(tempfile.mkdtemp(prefix="bench_featurize_"))
+jax.config.update("jax_compilation_cache_dir", args.jax_cache or str(tmp / "jax"))
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+import pandas as pd  # noqa: E402
+
+from mjx_bite.commands import featurize  # noqa: E402
+from mjx_bite.configs_loader import REPO_ROOT  # noqa: E402
+
+
+def load_config():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "featurizer_cfg", REPO_ROOT / "configs" / "featurizer.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.get_config(args.variant or None)
+
+
+def main() -> None:
+    cfg = load_config()
+    cfg.dims = tuple(int(d) for d in args.dims.split(","))
+    if args.epochs:
+        cfg.train.epochs = args.epochs
+    flags = {}
+    source = f"simulation (num_instances={cfg.sim.num_instances}, "
+    source += f"num_seeds={cfg.sim.num_seeds})"
+    if args.synthetic:
+        from mjx_bite.perception import synthetic
+
+        flags["outcome_table"] = synthetic.synthetic_table(
+            0, instances_per_cell=args.synthetic, num_seeds=8
+        )
+        source = f"synthetic ({args.synthetic} per cell, 8 seeds)"
+    else:  # simulate (or load) first so the timing below is featurize only
+        flags["outcome_table"] = featurize.outcome_table(
+            cfg.sim, pathlib.Path(os.path.expanduser("~/.cache/mjx_bite")), {}
+        )
+    num = len(flags["outcome_table"].food)
+    t0 = time.perf_counter()
+    featurize.run(cfg, tmp / "out", tmp / "cache", flags)
+    wall = time.perf_counter() - t0
+    metrics = pd.read_csv(tmp / "out" / "metrics.csv")
+    base = pd.read_csv(tmp / "out" / "baseline.csv")
+    unseen = [f for f in cfg.unseen if f in set(base.food)]
+    lines = [
+        f"## featurize: {source}, N={num}, dims={args.dims}, "
+        f"epochs={cfg.train.epochs}, res={cfg.render.resolution}",
+        "",
+        f"wall time {wall:.1f} s on {os.cpu_count()} CPU cores "
+        f"(load average {os.getloadavg()[0]:.1f}; cold JAX cache: "
+        f"{not args.jax_cache}); outputs in {tmp / 'out'}",
+        "",
+        "| variant | d | MAE net | MAE food mean | probe acc | "
+        + " | ".join(f"base {f}" for f in unseen)
+        + " |",
+        "|---" * (5 + len(unseen)) + "|",
+    ]
+    for row in metrics.itertuples():
+        sel = base[base.dim == row.dim].set_index("food").expected_success
+        cells = (
+            " | ".join(f"{sel[f]:.3f}" for f in unseen)
+            if row.variant == "spanet"
+            else " | ".join("" for _ in unseen)
+        )
+        lines.append(
+            f"| {row.variant} | {row.dim} | {row.mae_net:.4f} | "
+            f"{row.mae_food_mean:.4f} | {row.probe_accuracy:.3f} | {cells} |"
+        )
+    oracle = base[base.dim == base.dim.min()].set_index("food").oracle_success
+    lines += [
+        "",
+        "oracle success: " + ", ".join(f"{f} {oracle[f]:.3f}" for f in unseen),
+    ]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    with open(args.report, "a") as f:
+        f.write(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
