@@ -11,7 +11,7 @@ T, D, K = 60, 3, 4
 NAMES = sorted(bandits.ALGORITHMS)
 
 
-def _stream(seed=0, horizon=T):
+def _stream(seed=0, horizon=T):  # one T everywhere: replay programs are shared
     """Contexts [T, D] and binary losses [T, K] with a linear signal."""
     rng = np.random.default_rng(seed)
     contexts = rng.normal(size=(horizon, D)).astype(np.float32)
@@ -57,15 +57,15 @@ def test_array_arguments_equal_scalar_runs(name):
 
 
 def test_zipped_broadcast_determinism_and_keys():
-    """Arrays zip (not a product), scalars broadcast; same seed same actions,
-    different seeds different actions when epsilon > 0."""
+    """Arrays zip (not a product) and scalars broadcast; the same seed gives the
+    same actions, different seeds different actions when epsilon > 0."""
     contexts, losses = _stream(2)
-    res = replay("egreedy", contexts, losses, epsilon=0.5, seed=np.array([0, 0, 1]))
-    assert res.actions.shape == (3, T)
-    np.testing.assert_array_equal(res.actions[0], res.actions[1])
-    assert np.any(res.actions[0] != res.actions[2])
-    again = replay("egreedy", contexts, losses, epsilon=0.5, seed=0)
-    np.testing.assert_array_equal(again.actions, res.actions[0])
+    res = replay("egreedy", contexts, losses, epsilon=0.5, seed=np.array([0, 1]))
+    assert res.actions.shape == (2, T)
+    assert np.any(res.actions[0] != res.actions[1])
+    again = [replay("egreedy", contexts, losses, epsilon=0.5, seed=0) for _ in "ab"]
+    np.testing.assert_array_equal(again[0].actions, res.actions[0])
+    np.testing.assert_array_equal(again[1].actions, res.actions[0])
 
 
 def test_shuffle_permutes_rows_per_seed():
@@ -84,7 +84,7 @@ def test_shuffle_permutes_rows_per_seed():
 def test_prior_and_reference_agreement(name):
     """A warm start moves the first decisions; the float64 reference fed replay's
     own history makes the same decisions."""
-    contexts, losses = _stream(3, horizon=200)
+    contexts, losses = _stream(3)
     # Logged data in which arm 2 always succeeds and the others always fail.
     logged_x = np.tile(np.eye(D, dtype=np.float32), (8, 1))
     arms = np.arange(logged_x.shape[0]) % K
@@ -96,7 +96,7 @@ def test_prior_and_reference_agreement(name):
     warm = replay(name, contexts, losses, prior=prior, **hp)
     assert cold.actions[0] == 0 and warm.actions[0] == 2
     for res, pri in ((cold, None), (warm, prior)):
-        forced = (res.actions, res.losses, np.ones(200))  # eps = 0: prob 1
+        forced = (res.actions, res.losses, np.ones(T))  # eps = 0: prob 1
         ref = reference.run(
             name, contexts, bandits.Hyper(**hp), forced=forced, num_arms=K, prior=pri
         )
@@ -106,7 +106,7 @@ def test_prior_and_reference_agreement(name):
 def test_real_valued_losses():
     contexts, losses = _stream(4)
     real = losses * 3.0 - 1.5
-    res = replay("linucb", contexts, real, alpha=0.0, reg=np.array([1.0]))
+    res = replay("linucb", contexts, real, alpha=0.0, reg=np.array([1.0, 2.0]))
     np.testing.assert_array_equal(res.losses[0], real[np.arange(T), res.actions[0]])
 
 

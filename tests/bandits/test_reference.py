@@ -10,15 +10,10 @@ import pytest
 from mjx_bite import bandits
 from mjx_bite import run as runner
 from mjx_bite.bandits import reference
+from mjx_bite.bandits.reference import History
 from mjx_bite.synthetic import make_synthetic
 
 K = 6
-
-
-def synthetic(key, dim, **kwargs):
-    # make_synthetic adds [P, K] + [K] (synthetic.py:53); allow that rank promotion.
-    with jax.numpy_rank_promotion("allow"):
-        return make_synthetic(key, dim, **kwargs)
 
 
 HYPER = {
@@ -59,18 +54,20 @@ def synthetic_stream(env, params, key, horizon):
     return tuple(np.asarray(v) for v in out)
 
 
-def forced_decisions(bandit, hp, key, contexts, history, prior=None, refresh=256):
-    """JAX learner fed a given (action, loss, prob) history; its own decisions [T].
+def forced_decisions(bandit, hp, key, contexts, histories, priors, refresh=256):
+    """JAX learners fed given (action, loss, prob) histories; their own decisions.
 
+    One learner per history, vmapped with its prior (priors stacked on axis 0).
     Mirrors make_run: select with fold_in(key_agent, t), refresh every `refresh`.
+
+    Returns:
+      actions [H, T], probs [H, T] as numpy.
     """
     key_agent = runner.split_run_key(key)[2]
     horizon = contexts.shape[0]
-
     num_blocks, tail = divmod(horizon, refresh)
 
-    @jax.jit
-    def fn(contexts, actions, losses, probs, hp, prior):
+    def one(contexts, actions, losses, probs, hp, prior):
         def step(state, inp):
             t, x, a, c, p = inp
             key_select = jax.random.fold_in(key_agent, t)
@@ -81,48 +78,44 @@ def forced_decisions(bandit, hp, key, contexts, history, prior=None, refresh=256
             state, out = jax.lax.scan(step, state, inp)
             return bandit.refresh(state, hp), out
 
-        ts = jnp.arange(horizon, dtype=jnp.int32)
-        xs = (ts, contexts, actions, losses, probs)
+        xs = (jnp.arange(horizon, dtype=jnp.int32), contexts, actions, losses, probs)
+        cut = num_blocks * refresh
         head = jax.tree.map(
-            lambda v: v[: num_blocks * refresh].reshape(
-                num_blocks, refresh, *v.shape[1:]
-            ),
-            xs,
+            lambda v: v[:cut].reshape(num_blocks, refresh, *v.shape[1:]), xs
         )
         state, out = jax.lax.scan(block, bandit.init(hp, prior), head)
-        out = jax.tree.map(lambda v: v.reshape(num_blocks * refresh), out)
+        out = jax.tree.map(lambda v: v.reshape(cut), out)
         if tail:
-            rest = jax.tree.map(lambda v: v[num_blocks * refresh :], xs)
-            out = jax.tree.map(
-                lambda a, b: jnp.concatenate([a, b]),
-                out,
-                jax.lax.scan(step, state, rest)[1],
-            )
+            rest = jax.lax.scan(step, state, jax.tree.map(lambda v: v[cut:], xs))[1]
+            out = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), out, rest)
         return out
 
+    fn = jax.jit(jax.vmap(one, in_axes=(None, 0, 0, 0, None, 0)))
+    stacked = [np.stack([getattr(h, f) for h in histories]) for f in History._fields]
     actions, probs = fn(
         jnp.asarray(contexts, jnp.float32),
-        jnp.asarray(history.actions, jnp.int32),
-        jnp.asarray(history.losses, jnp.float32),
-        jnp.asarray(history.probs, jnp.float32),
+        jnp.asarray(stacked[0], jnp.int32),
+        jnp.asarray(stacked[1], jnp.float32),
+        jnp.asarray(stacked[2], jnp.float32),
         hp,
-        prior,
+        priors,
     )
     return np.asarray(actions), np.asarray(probs)
 
 
-def logged_prior(env, params, key, num_rows=300):
-    """Warm start from uniformly logged data of the same synthetic bandit."""
-    key_rows, key_arms, key_fail = jax.random.split(key, 3)
-    rows = jax.random.randint(key_rows, (num_rows,), 0, params.pool.shape[0])
-    arms = jax.random.randint(key_arms, (num_rows,), 0, env.num_arms)
-    fail = jax.random.uniform(key_fail, (num_rows,)) < params.mean_loss[rows, arms]
+def logged_prior(params, seed, num_rows=300):
+    """Warm start from uniformly logged data of the same synthetic bandit (NumPy)."""
+    pool, mean_loss = np.asarray(params.pool), np.asarray(params.mean_loss)
+    rng = np.random.default_rng(seed)
+    rows = rng.integers(0, pool.shape[0], num_rows)
+    arms = rng.integers(0, mean_loss.shape[1], num_rows)
+    fail = rng.uniform(size=num_rows) < mean_loss[rows, arms]
     return bandits.prior_from_data(
-        np.asarray(params.pool[rows]),
-        np.asarray(arms),
-        np.asarray(fail, np.float64),
-        np.full(num_rows, 1.0 / env.num_arms),
-        num_arms=env.num_arms,
+        pool[rows],
+        arms,
+        fail.astype(np.float64),
+        np.full(num_rows, 1.0 / mean_loss.shape[1]),
+        num_arms=mean_loss.shape[1],
     )
 
 
@@ -217,50 +210,59 @@ def test_reference_rejects_bad_input():
 
 @functools.cache
 def _case(dim, horizon):
-    """Synthetic bandit, the stream of key 7, and a logged prior (shared by cases)."""
-    env, params = synthetic(jax.random.key(dim), dim, num_arms=K, pool_size=256)
+    """Synthetic bandit, the stream of key 7, and a logged prior."""
+    env, params = make_synthetic(jax.random.key(dim), dim, num_arms=K, pool_size=256)
     stream = synthetic_stream(env, params, jax.random.key(7), horizon)
-    return env, params, stream, logged_prior(env, params, jax.random.key(99))
+    return env, params, stream, logged_prior(params, seed=99)
 
 
 @pytest.mark.parametrize("name", sorted(bandits.ALGORITHMS))
-@pytest.mark.parametrize("warm", [False, True], ids=["cold", "prior"])
-@pytest.mark.parametrize("horizon,dim", [(1000, 8), (10_000, 64)])
-def test_agrees_with_reference(name, warm, horizon, dim):
-    """Teacher-forced decisions agree on >= 99.9% of rounds; closed-loop cumulative
-    losses agree within 2% (binary losses on the synthetic bandit)."""
-    env, params, (contexts, table, _, explore_u, explore_arm), prior = _case(
-        dim, horizon
-    )
-    prior = prior if warm else None
+def test_agrees_with_reference(name, horizon=10_000, dim=64):
+    """Float32 JAX vs float64 NumPy at T = 10000, d = 64, cold and warm-started.
+
+    Fed the reference's own history, the JAX learner makes the same decision on
+    >= 99.9% of rounds (any disagreement at a near-tie); in closed loop on the
+    synthetic bandit (binary losses, the same draws) cumulative losses agree within
+    2%. The cold and warm learners run as one vmapped pair, the cold one with an
+    all-zero Prior (A = reg * I, b = 0, as without a prior; the reference's cold
+    run uses prior=None). Shorter fixed streams are checked the other way round
+    (the reference fed the JAX learner's history) in tests/test_replay.py.
+    """
+    env, params, stream, prior = _case(dim, horizon)
+    contexts, table, _, explore_u, explore_arm = stream
     key = jax.random.key(7)
     hp, hp_ref = _hyper32(name)
-    ref = reference.run(
-        name,
-        contexts,
-        hp_ref,
-        loss_table=table,
-        prior=prior,
-        explore_u=explore_u,
-        explore_arm=explore_arm,
-    )
+    refs = [
+        reference.run(
+            name,
+            contexts,
+            hp_ref,
+            loss_table=table,
+            prior=p,
+            explore_u=explore_u,
+            explore_arm=explore_arm,
+        )
+        for p in (None, prior)
+    ]
+    priors = jax.tree.map(lambda v: jnp.stack([jnp.zeros_like(v), v]), prior)
     bandit = bandits.make(name, K, dim)
 
-    actions, probs = forced_decisions(bandit, hp, key, contexts, ref, prior)
-    agree = actions == ref.actions
-    assert agree.mean() >= 0.999, f"agreement {agree.mean():.5f}"
-    np.testing.assert_allclose(probs[agree], ref.probs[agree], rtol=1e-6)
-    # Disagreements only where the float64 scores of the two arms nearly tie.
-    for t in np.flatnonzero(~agree):
-        gap = abs(ref.scores[t, actions[t]] - ref.scores[t, ref.actions[t]])
-        assert gap < 1e-3 * max(1.0, np.abs(ref.scores[t]).max()), (t, gap)
+    actions, probs = forced_decisions(bandit, hp, key, contexts, refs, priors)
+    for ref, act, prob in zip(refs, actions, probs, strict=True):
+        agree = act == ref.actions
+        assert agree.mean() >= 0.999, f"agreement {agree.mean():.5f}"
+        np.testing.assert_allclose(prob[agree], ref.probs[agree], rtol=1e-6)
+        for t in np.flatnonzero(~agree):  # only where float64 scores nearly tie
+            gap = abs(ref.scores[t, act[t]] - ref.scores[t, ref.actions[t]])
+            assert gap < 1e-3 * max(1.0, np.abs(ref.scores[t]).max()), (t, gap)
 
-    run = jax.jit(
-        runner.make_run(bandit, env, horizon, checkpoints=(horizon,), record=True)
+    run = runner.make_run(bandit, env, horizon, checkpoints=(horizon,), record=True)
+    metrics = jax.jit(jax.vmap(run, in_axes=(None, None, None, 0)))(
+        params, hp, key, priors
     )
-    metrics = run(params, hp, key, prior)
-    np.testing.assert_array_equal(
-        np.asarray(metrics.losses), table[np.arange(horizon), metrics.actions]
-    )
-    cum_jax, cum_ref = float(metrics.cum_loss), ref.losses.sum()
-    assert abs(cum_jax - cum_ref) <= 0.02 * cum_ref, (cum_jax, cum_ref)
+    for i, ref in enumerate(refs):
+        np.testing.assert_array_equal(
+            metrics.losses[i], table[np.arange(horizon), metrics.actions[i]]
+        )
+        cum_jax, cum_ref = float(metrics.cum_loss[i]), ref.losses.sum()
+        assert abs(cum_jax - cum_ref) <= 0.02 * cum_ref, (cum_jax, cum_ref)
