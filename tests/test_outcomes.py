@@ -39,8 +39,11 @@ def fake(monkeypatch):
 @pytest.fixture
 def spec():
     return outcomes.TableSpec(
-        scene=sim.SceneSpec(), foods=("apple", "carrot", "banana_ripe"),
-        num_instances=2, num_seeds=3, seed=0,
+        scene=sim.SceneSpec(),
+        foods=("apple", "carrot", "banana_ripe"),
+        num_instances=2,
+        num_seeds=3,
+        seed=0,
     )
 
 
@@ -107,8 +110,12 @@ def test_csv_schema_matches_real_file(fake, spec, library, params, tmp_path):
     assert set(sim_df.pitch) == {"VS", "TV", "TA"} and set(sim_df.roll_deg) == {0, 90}
     assert sim_df.trials.sum() == table.valid.sum() < table.valid.size  # NaN left out
     assert (sim_df.successes <= sim_df.trials).all()
-    real_keys = set(map(tuple, real[["food", "background", "pitch", "roll_deg"]].values))
-    sim_keys = set(map(tuple, sim_df[["food", "background", "pitch", "roll_deg"]].values))
+    real_keys = set(
+        map(tuple, real[["food", "background", "pitch", "roll_deg"]].values)
+    )
+    sim_keys = set(
+        map(tuple, sim_df[["food", "background", "pitch", "roll_deg"]].values)
+    )
     assert {k for k in real_keys if k[0] in spec.foods} <= sim_keys
 
 

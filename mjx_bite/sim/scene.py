@@ -164,10 +164,15 @@ def build_xml(spec: SceneSpec) -> str:
   <worldbody>
     <light pos="0 -0.3 0.8" dir="0 0.3 -1" directional="true"/>
     <camera name="side" pos="0.0 -0.22 0.12" xyaxes="1 0 0 0 0.45 0.9"/>
+    <!-- priority: the plate's and the rim's own contact parameters are used
+         (set per rollout), and rim contacts are frictionless (condim 1: one
+         constraint row per contact instead of four) -->
     <geom name="floor" type="plane" size="0.15 0.15 0.01" material="plate_mat"
-          contype="1" conaffinity="1" friction="0.001 0.005 0.0001"/>
+          contype="1" conaffinity="1" priority="1" condim="3"
+          friction="0.5 0.005 0.0001" solref="0.005 1"/>
     <geom name="wall" type="plane" pos="0 0 {PARK}" size="0.03 0.03 0.01"
-          rgba=".8 .8 .9 .5" contype="1" conaffinity="1" friction="0.001 0.005 0.0001"/>
+          rgba=".8 .8 .9 .5" contype="1" conaffinity="1" priority="1" condim="1"
+          solref="0.005 1"/>
     {fork}
     <body name="food" pos="0 0 0.01">
       <freejoint name="food_free"/>

@@ -118,10 +118,11 @@ def instance_model(scn: scene_lib.Scene, bgs: dict, inst: Instances, p: actions.
     geom_solref, geom_solimp = m.geom_solref, m.geom_solimp
     for k, g in enumerate(scn.food_geoms):
         geom_size = geom_size.at[g].set(jnp.where(shape == k, sizes[k], tiny))
-        geom_friction = geom_friction.at[g, 0].set(fric)
-    for g in (*scn.food_geoms, scn.floor_geom):
-        geom_solref = geom_solref.at[g].set(solref)
-        geom_solimp = geom_solimp.at[g, :3].set(solimp)
+    # the plate has contact priority: its friction and softness are the pair's
+    f = scn.floor_geom
+    geom_friction = geom_friction.at[f, 0].set(fric)
+    geom_solref = geom_solref.at[f].set(solref)
+    geom_solimp = geom_solimp.at[f, :3].set(solimp)
     # the rim: a vertical plane on the side the tilted tines push towards
     cy, sy = jnp.cos(inst.yaw), jnp.sin(inst.yaw)
     u = p.push_dir
@@ -307,3 +308,17 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
         return outcome, trace
 
     return attempt
+
+
+def trace_actions(
+    scn: scene_lib.Scene, params: SimParams, instance: Instances, key: jax.Array
+) -> tuple[Outcome, Trace]:
+    """All six actions on one instance with the same noise key, with poses.
+
+    Returns:
+      Outcome and Trace with a leading axis of 6 (numpy).
+    """
+    run = jax.jit(
+        jax.vmap(make_attempt(scn, params, with_trace=True), in_axes=(None, None, 0))
+    )
+    return jax.device_get(run(key, instance, jnp.arange(actions.NUM_ACTIONS)))

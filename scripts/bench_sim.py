@@ -1,0 +1,144 @@
+"""Benchmark of the skewer rollouts: rollouts/s and physics steps/s, NaN count.
+
+Runs one compiled jit(vmap(attempt)) per (mode, batch) over randomized
+instances of the committed library (every food, background, shape class and
+action mixed in one batch), after one untimed warm-up call. With --table it
+also times the default CPU outcome table (all foods x 6 actions x 3
+backgrounds at --table-instances instances, chunk --table-chunk) including
+compile.
+
+CPU:  PYTHONPATH=. python scripts/bench_sim.py --modes fork,arm --batch 64 --table
+GPU:  PYTHONPATH=. python scripts/bench_sim.py --modes fork,arm \
+          --batch 8192,32768 --repeats 2 --out bench_h100.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import sys
+import time
+
+import jax
+
+jax.config.update(
+    "jax_compilation_cache_dir", os.path.expanduser("~/.cache/mjx_bite/jax")
+)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+from configs import foods as foods_config  # noqa: E402
+from mjx_bite import outcomes, sim  # noqa: E402
+from mjx_bite.sim import scene as scene_lib  # noqa: E402
+from mjx_bite.sim import skewer  # noqa: E402
+
+
+def bench_one(mode: str, batch: int, repeats: int, iterations: int, seed: int) -> dict:
+    """Times one (mode, batch) configuration."""
+    library = sim.make_library(foods_config.FOODS)
+    table = sim.food_table(library)
+    spec = sim.SceneSpec(mode=mode, iterations=iterations)
+    scn = sim.make_scene(spec)
+    params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
+    runner = outcomes.make_runner(skewer.make_attempt(scn, params))
+    key = jax.random.key(seed)
+    rng = np.random.default_rng(seed)
+    food = rng.integers(0, len(table.names), batch)
+    bg = rng.integers(0, 3, batch)
+    inst = sim.sample_instances(jax.random.fold_in(key, 0), table, food, bg)
+    act = jnp.asarray(rng.integers(0, 6, batch), jnp.int32)
+    keys = jax.random.split(jax.random.fold_in(key, 1), batch)
+    t0 = time.perf_counter()
+    compiled = runner.lower(keys, inst, act).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(keys, inst, act))  # warm-up
+    times, nan = [], 0
+    for r in range(repeats):
+        keys = jax.random.split(jax.random.fold_in(key, 2 + r), batch)
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(compiled(keys, inst, act))
+        times.append(time.perf_counter() - t0)
+        nan += int((~np.asarray(out.valid)).sum())
+    run_s = float(np.median(times))
+    steps = skewer.NUM_HAPTIC * skewer.steps_per_sample(spec.dt)
+    return dict(
+        mode=mode,
+        batch=batch,
+        iterations=iterations,
+        compile_s=compile_s,
+        run_s=run_s,
+        rollouts_s=batch / run_s,
+        steps_s=batch * steps / run_s,
+        nan=nan,
+        rollouts=batch * repeats,
+    )
+
+
+def bench_table(instances: int, chunk: int) -> dict:
+    """Times the default CPU table (all foods x 6 actions x 3 backgrounds)."""
+    library = sim.make_library(foods_config.FOODS)
+    spec = outcomes.TableSpec(
+        scene=sim.SceneSpec(),
+        foods=tuple(library),
+        num_instances=instances,
+        num_seeds=1,
+    )
+    params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
+    t0 = time.perf_counter()
+    table, _, _ = outcomes.build_table(spec, library, params, chunk, cache_dir=None)
+    wall = time.perf_counter() - t0
+    return dict(
+        rollouts=int(table.success.size), wall_s=wall, nan=int((~table.valid).sum())
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--modes", default="fork,arm")
+    ap.add_argument("--batch", default="64", help="comma-separated batch sizes")
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--iterations", type=int, default=10, help="Newton iterations")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--table", action="store_true", help="also time the CPU table")
+    ap.add_argument("--table-instances", type=int, default=2)
+    ap.add_argument("--table-chunk", type=int, default=128)
+    ap.add_argument("--out", default="bench_sim.md")
+    args = ap.parse_args()
+    device = jax.devices()[0].device_kind
+    lines = [
+        f"# bench_sim on {device} ({jax.device_count()} device(s))",
+        "",
+        "| mode | batch | iters | compile s | run s | rollouts/s | steps/s | NaN |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for mode in args.modes.split(","):
+        for batch in (int(b) for b in args.batch.split(",")):
+            r = bench_one(mode, batch, args.repeats, args.iterations, args.seed)
+            lines.append(
+                f"| {r['mode']} | {r['batch']} | {r['iterations']} | "
+                f"{r['compile_s']:.1f} | {r['run_s']:.2f} | {r['rollouts_s']:.1f} | "
+                f"{r['steps_s']:.0f} | {r['nan']}/{r['rollouts']} |"
+            )
+            print(lines[-1], flush=True)
+    if args.table:
+        t = bench_table(args.table_instances, args.table_chunk)
+        lines += [
+            "",
+            f"default table: {t['rollouts']} rollouts (all foods x 6 actions x "
+            f"3 backgrounds x {args.table_instances} instances) in {t['wall_s']:.1f} s "
+            f"including compile; NaN {t['nan']}",
+        ]
+        print(lines[-1])
+    text = "\n".join(lines) + "\n"
+    from mjx_bite.io import atomic_write_text
+
+    atomic_write_text(args.out, text)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,241 @@
+"""Fit each food's physical parameters to the real robot outcomes (resumable).
+
+What is fitted, per food and shared by all three backgrounds (the background
+effect has to come out of the physics): log tip cutting pressure, log shaft
+shear, log lateral bearing, log support coefficient, log damage length and
+log plate friction. Shape, size and density stay at their measured values.
+Targets: the real per-background, per-action success rates of
+real_skewer_outcomes.csv; for banana_unripe / banana_ripe the paper's robot
+figures (VS, TV, TA success at roll 0 on the isolated plate).
+
+Search: a separable (diagonal) evolution strategy, one per food, run for all
+foods at once. Why this and not full CMA-ES or gradients: the objective is a
+rate of binary outcomes (noisy, piecewise constant in the parameters), so
+gradients are useless and derivative-free population search is the tool;
+every candidate of every food is one slice of ONE vmapped batch of rollouts,
+so a generation is a handful of device calls; with 6 parameters per food
+and a budget of tens of generations, a diagonal covariance (sep-CMA-style
+per-coordinate step sizes) adapts fast enough, and keeps the state tiny and
+the code short. Candidates of a generation share instances and noise keys
+(common random numbers), so they are ranked on the same draws. The mean
+moves to the weighted recombination of the best half; each coordinate's
+step size follows the spread of the selected steps.
+
+The state (means, step sizes, best-so-far, generation) is saved after every
+generation to STATE (npz, atomic); rerunning the same command resumes from
+it, so a run longer than one 10-minute device call is several identical
+calls. The best parameters are written to OUT (json) and printed as
+configs/foods.py entries.
+
+GPU (lead):  PYTHONPATH=. python scripts/calibrate.py --generations 30 \
+    --population 16 --instances 8 --seeds 1 --chunk 16384 \
+    --state calib/state.npz --out calib/foods_fit.json --time-limit 540
+CPU smoke:   PYTHONPATH=. python scripts/calibrate.py --foods banana_ripe \
+    --generations 1 --population 4 --instances 1 --chunk 64 --state /tmp/s.npz
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import sys
+import time
+
+import jax
+
+jax.config.update(
+    "jax_compilation_cache_dir", os.path.expanduser("~/.cache/mjx_bite/jax")
+)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+from configs import foods as foods_config  # noqa: E402
+from mjx_bite import outcomes, sim  # noqa: E402
+from mjx_bite.io import atomic_save_npz, atomic_write_text, load_npz  # noqa: E402
+from mjx_bite.sim import scene as scene_lib  # noqa: E402
+from mjx_bite.sim import skewer  # noqa: E402
+
+PARAMS = ("pen_pressure", "shaft_shear", "bearing", "support", "damage_len", "friction")
+BOUNDS = {  # physical ranges of the search (log-space clip)
+    "pen_pressure": (5e4, 2e7),
+    "shaft_shear": (20.0, 5e4),
+    "bearing": (5e3, 2e6),
+    "support": (0.05, 6.0),
+    "damage_len": (5e-4, 0.1),
+    "friction": (0.1, 1.2),
+}
+PAPER = {  # robot figures of the paper: VS, TV, TA success (isolated, roll 0)
+    "banana_unripe": (0.33, 0.27, 0.30),
+    "banana_ripe": (0.0, 0.0, 0.83),
+}
+REAL = (
+    pathlib.Path(__file__).resolve().parents[1]
+    / "mjx_bite/data/real_skewer_outcomes.csv"
+)
+
+
+def targets(foods: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Target rates and weights [F, 3 backgrounds, 6 actions] (weight 0 = no data)."""
+    real = pd.read_csv(REAL)
+    rate = np.zeros((len(foods), 3, 6))
+    weight = np.zeros((len(foods), 3, 6))
+    for i, food in enumerate(foods):
+        if food in PAPER:
+            for p, r in enumerate(PAPER[food]):
+                rate[i, 0, 2 * p], weight[i, 0, 2 * p] = r, 27.0 / 3
+            continue
+        for row in real[real.food == food].itertuples():
+            b = sim.BACKGROUNDS.index(row.background)
+            a = 2 * ("VS", "TV", "TA").index(row.pitch) + row.roll_deg // 90
+            rate[i, b, a], weight[i, b, a] = row.successes / row.trials, row.trials
+    return rate, weight
+
+
+def evaluate(cands, foods, library, args, key, runner) -> np.ndarray:
+    """Success rates [F, P, 3, 6] of candidate log-params cands [F, P, D]."""
+    num_f, num_p, _ = cands.shape
+    n = args.instances
+    table = sim.food_table({f: library[f] for f in foods})
+    f_idx, b_idx = sim.grid_indices(num_f, 3, n)  # shared by every candidate (CRN)
+    base = jax.device_get(
+        sim.sample_instances(jax.random.fold_in(key, 0), table, f_idx, b_idx)
+    )
+    nominal = np.log(
+        np.array([[getattr(library[f], k) for k in PARAMS] for f in foods])
+    )
+    ratio = np.exp(cands - nominal[:, None, :])  # [F, P, D]
+    per = f_idx.size
+    rep = jax.tree.map(
+        lambda x: np.repeat(x[None], num_p, 0).reshape((-1,) + x.shape[1:]), base
+    )  # [P * per]
+    cand_of = np.repeat(np.arange(num_p), per)
+    food_of = np.tile(f_idx, num_p)
+    r = ratio[food_of, cand_of]  # [P * per, D]
+    tine = rep.tine._replace(
+        **{
+            k: getattr(rep.tine, k) * r[:, j].astype(np.float32)
+            for j, k in enumerate(PARAMS[:5])
+        }
+    )
+    inst = rep._replace(tine=tine, friction=rep.friction * r[:, 5].astype(np.float32))
+    inst = jax.tree.map(np.asarray, inst)
+    tab = outcomes.simulate(
+        jax.random.fold_in(key, 1), runner, inst, table.names, args.seeds, args.chunk
+    )
+    rate = outcomes.success_rate(tab)  # [P * per, 6]
+    rate = rate.reshape(num_p, num_f, 3, n, 6).mean(3)  # grid order: food, bg, inst
+    return np.nan_to_num(np.transpose(rate, (1, 0, 2, 3)), nan=0.0)
+
+
+def loss(rates, tgt, weight) -> np.ndarray:
+    """Trial-weighted mean squared error [F, P]."""
+    w = weight[:, None]
+    return (w * (rates - tgt[:, None]) ** 2).sum((2, 3)) / w.sum((2, 3))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--foods", default=",".join(foods_config.FOODS))
+    ap.add_argument("--generations", type=int, default=30, help="total, incl. resumed")
+    ap.add_argument("--population", type=int, default=16)
+    ap.add_argument("--instances", type=int, default=8, help="per food and background")
+    ap.add_argument("--seeds", type=int, default=1)
+    ap.add_argument("--chunk", type=int, default=256)
+    ap.add_argument("--sigma", type=float, default=0.5, help="initial log-space step")
+    ap.add_argument("--mode", default="fork")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--state", default="calib/state.npz")
+    ap.add_argument("--out", default="calib/foods_fit.json")
+    ap.add_argument("--time-limit", type=float, default=540.0, help="s, then save+exit")
+    args = ap.parse_args()
+    t_start = time.perf_counter()
+    foods = args.foods.split(",")
+    library = sim.make_library(foods_config.FOODS)
+    unknown = [f for f in foods if f not in library]
+    if unknown or args.population < 2:
+        raise ValueError(f"unknown foods {unknown} or population < 2")
+    tgt, weight = targets(foods)
+    lo = np.log([BOUNDS[k][0] for k in PARAMS])
+    hi = np.log([BOUNDS[k][1] for k in PARAMS])
+    state_path = pathlib.Path(args.state)
+    if state_path.exists():
+        s = load_npz(state_path)
+        if list(s["foods"]) != foods:
+            raise ValueError(
+                f"{state_path} was made for other foods: {list(s['foods'])}"
+            )
+        mean, sigma, best, best_loss, gen = (
+            s["mean"],
+            s["sigma"],
+            s["best"],
+            s["best_loss"],
+            int(s["generation"]),
+        )
+        print(f"resumed {state_path} at generation {gen}")
+    else:
+        mean = np.log([[getattr(library[f], k) for k in PARAMS] for f in foods])
+        sigma = np.full_like(mean, args.sigma)
+        best, best_loss, gen = mean.copy(), np.full(len(foods), np.inf), 0
+    scn = sim.make_scene(sim.SceneSpec(mode=args.mode))
+    params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
+    runner = outcomes.make_runner(skewer.make_attempt(scn, params))
+    mu = args.population // 2
+    w = np.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
+    w /= w.sum()
+    while gen < args.generations:
+        rng = np.random.default_rng([args.seed, gen])
+        z = rng.standard_normal((len(foods), args.population, len(PARAMS)))
+        z[:, 0] = 0.0  # candidate 0 is the current mean
+        cands = np.clip(mean[:, None] + sigma[:, None] * z, lo, hi)
+        key = jax.random.fold_in(jax.random.key(args.seed), gen)
+        rates = evaluate(cands, foods, library, args, key, runner)
+        err = loss(rates, tgt, weight)  # [F, P]
+        order = np.argsort(err, axis=1)[:, :mu]
+        sel = np.take_along_axis(cands, order[..., None], 1)  # [F, mu, D]
+        steps = (sel - mean[:, None]) / np.maximum(sigma[:, None], 1e-9)
+        mean = np.einsum("m,fmd->fd", w, sel)
+        spread = np.sqrt(np.einsum("m,fmd->fd", w, steps**2))
+        sigma = np.clip(sigma * (0.7 + 0.3 * spread), 0.02, 1.5)
+        i_best = order[:, 0]
+        gen_best = err[np.arange(len(foods)), i_best]
+        better = gen_best < best_loss
+        best[better] = cands[np.arange(len(foods)), i_best][better]
+        best_loss = np.where(better, gen_best, best_loss)
+        gen += 1
+        atomic_save_npz(
+            state_path,
+            foods=np.array(foods),
+            mean=mean,
+            sigma=sigma,
+            best=best,
+            best_loss=best_loss,
+            generation=np.array(gen),
+        )
+        print(
+            f"generation {gen}: mean rmse {np.sqrt(best_loss).mean():.3f}", flush=True
+        )
+        if time.perf_counter() - t_start > args.time_limit:
+            print("time limit reached; rerun the same command to resume")
+            break
+    fitted = {
+        f: {k: float(np.exp(best[i, j])) for j, k in enumerate(PARAMS)}
+        for i, f in enumerate(foods)
+    }
+    for i, f in enumerate(foods):
+        fitted[f]["rmse"] = float(np.sqrt(best_loss[i]))
+    atomic_write_text(
+        args.out, json.dumps({"generation": gen, "foods": fitted}, indent=2)
+    )
+    print(f"wrote {args.out}; paste into configs/foods.py:")
+    for f, v in fitted.items():
+        vals = ", ".join(f"{k}={v[k]:.4g}" for k in PARAMS)
+        print(f"  {f}: {vals}  (rmse {v['rmse']:.3f})")
+
+
+if __name__ == "__main__":
+    main()

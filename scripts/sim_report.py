@@ -1,0 +1,235 @@
+"""Simulated vs real skewering success: tables, acceptance numbers, plot, snapshots.
+
+Reads DIR/skewer_outcomes.csv written by `mjx-bite simulate --out DIR` and
+compares it with the real robot file, per food x action pooled over
+backgrounds and per background: mean absolute error, best-pitch agreement on
+the 16 SPANet foods (a pitch's success is that of its better roll; right when
+the real success of the simulated best pitch is within 0.09 of the real best),
+banana TA near the wall vs isolated, and the paper's banana figures. Writes
+REPORT/sim_report.md, REPORT/sim_vs_real.png, and with --snapshots PNGs of the
+six actions on two foods (insertion and lift) into docs/images/.
+
+  PYTHONPATH=. python scripts/sim_report.py --sim DIR --out REPORT [--snapshots]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import sys
+
+import numpy as np
+import pandas as pd
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+REAL = ROOT / "mjx_bite/data/real_skewer_outcomes.csv"
+KEYS = ["food", "background", "pitch", "roll_deg"]
+SPANET = (
+    "apple",
+    "banana",
+    "bell_pepper",
+    "broccoli",
+    "cantaloupe",
+    "carrot",
+    "cauliflower",
+    "celery",
+    "cherry_tomato",
+    "grape",
+    "honeydew",
+    "kale",
+    "kiwi",
+    "lettuce",
+    "spinach",
+    "strawberry",
+)
+PAPER = {"banana_unripe": (0.33, 0.27, 0.30), "banana_ripe": (0.0, 0.0, 0.83)}
+
+
+def _rates(df: pd.DataFrame, by: list[str]) -> pd.Series:
+    g = df.groupby(by)[["successes", "trials"]].sum()
+    return g.successes / g.trials.where(g.trials > 0)
+
+
+def compare(sim: pd.DataFrame, real: pd.DataFrame) -> dict:
+    """Acceptance numbers of a simulated table against the real one."""
+    joined = real.merge(sim, on=KEYS, suffixes=("_real", "_sim"))
+    res = {}
+    for name, by in (
+        ("pooled", ["food", "pitch", "roll_deg"]),
+        ("per_background", KEYS),
+    ):
+        r = _rates(real, by)
+        s = _rates(sim[sim.food.isin(real.food)], by)
+        both = pd.concat([r.rename("real"), s.rename("sim")], axis=1).dropna()
+        res[name] = both
+        res[f"mae_{name}"] = float((both.real - both.sim).abs().mean())
+    pooled = res["pooled"].reset_index()
+    pitch = pooled.groupby(["food", "pitch"])[["real", "sim"]].max()
+    mean_sim = pooled.groupby(["food", "pitch"]).sim.mean()
+    pitch = pitch.assign(sim_mean=mean_sim).reset_index()
+    right = {}
+    for food in SPANET:
+        p = pitch[pitch.food == food].set_index("pitch")
+        if p.empty:
+            continue
+        # ties between pitches broken by the mean over both rolls
+        best_sim = p.sort_values(["sim", "sim_mean"], ascending=False).index[0]
+        right[food] = bool(p.real.max() - p.real[best_sim] <= 0.09)
+    res["best_pitch_right"] = right
+    bg = _rates(sim, ["food", "background", "pitch"])
+    res["banana_ta"] = {
+        b: float(bg.get(("banana", b, "TA"), np.nan))
+        for b in ("isolated", "wall", "lettuce")
+    }
+    iso = sim[(sim.background == "isolated") & (sim.roll_deg == 0)]
+    res["paper"] = {
+        f: {
+            p: float(_rates(iso[iso.food == f], ["pitch"]).get(p, np.nan))
+            for p in ("VS", "TV", "TA")
+        }
+        for f in PAPER
+    }
+    res["joined"] = joined
+    return res
+
+
+def markdown(res: dict) -> str:
+    """The report text."""
+    lines = ["# Simulated vs real skewering success", ""]
+    n_right = sum(res["best_pitch_right"].values())
+    n_all = len(res["best_pitch_right"])
+    wrong = [f for f, ok in res["best_pitch_right"].items() if not ok]
+    lines += [
+        f"- pooled MAE (food x action): **{res['mae_pooled']:.3f}** (target <= 0.10)",
+        f"- per-background MAE: **{res['mae_per_background']:.3f}**",
+        f"- best pitch right: **{n_right} / {n_all}** (target >= 14); wrong: {wrong}",
+        f"- banana TA by background (sim): {res['banana_ta']} (wall > isolated?)",
+    ]
+    for f, target in PAPER.items():
+        got = res["paper"][f]
+        lines.append(
+            f"- {f}: sim VS/TV/TA {got['VS']:.2f}/{got['TV']:.2f}/"
+            f"{got['TA']:.2f} vs paper {target}"
+        )
+    lines += ["", "## Pooled over backgrounds (real / sim)", ""]
+    tab = res["pooled"].reset_index()
+    tab["action"] = tab.pitch + tab.roll_deg.astype(str)
+    wide = tab.pivot_table(index="food", columns="action", values=["real", "sim"])
+    cols = [
+        c
+        for c in ("VS0", "VS90", "TV0", "TV90", "TA0", "TA90")
+        if ("real", c) in wide.columns
+    ]
+    lines.append("| food | " + " | ".join(cols) + " |")
+    lines.append("|---" * (len(cols) + 1) + "|")
+    for food, row in wide.iterrows():
+        cells = [
+            f"{row[('real', c)]:.2f} / {row[('sim', c)]:.2f}"
+            if not np.isnan(row[("real", c)])
+            else "-"
+            for c in cols
+        ]
+        lines.append(f"| {food} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(res: dict, path: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4.2))
+    for ax, name in zip(axes, ("pooled", "per_background")):
+        d = res[name]
+        ax.scatter(d.real, d.sim, s=12, alpha=0.6)
+        ax.plot([0, 1], [0, 1], "k--", lw=1)
+        ax.set(
+            xlabel="real success",
+            ylabel="simulated success",
+            xlim=(-0.05, 1.05),
+            ylim=(-0.05, 1.05),
+            title=f"{name.replace('_', ' ')}: MAE {res['mae_' + name]:.3f}",
+        )
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def snapshots(out_dir: pathlib.Path, foods=("banana_ripe", "carrot")) -> list:
+    """PNG of the six actions on each food at the insertion and the lift."""
+    import jax
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from configs import foods as foods_config
+    from mjx_bite import sim
+    from mjx_bite.sim import render, skewer
+    from mjx_bite.sim import scene as scene_lib
+
+    library = sim.make_library(foods_config.FOODS)
+    table = sim.food_table(library)
+    scn = sim.make_scene(sim.SceneSpec())
+    params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
+    paths = []
+    for food in foods:
+        inst = sim.sample_instances(
+            jax.random.key(0), table, np.array([table.names.index(food)]), np.array([0])
+        )
+        out, trace = skewer.trace_actions(
+            scn, params, sim.take(inst, 0), jax.random.key(1)
+        )
+        fig, axes = plt.subplots(2, 6, figsize=(15, 5.4), dpi=90)
+        for a, name in enumerate(sim.ACTION_NAMES):
+            tr = jax.tree.map(lambda x, a=a: x[a], trace)
+            ins = int(np.argmin(np.asarray(tr.target)[:, 2]))  # deepest = inserted
+            ok = "ok" if out.success[a] else "fail"
+            render.draw(axes[0, a], scn.mj_model, tr, ins, f"{name} insert")
+            render.draw(
+                axes[1, a], scn.mj_model, tr, tr.qpos.shape[0] - 1, f"{name} lift: {ok}"
+            )
+        fig.suptitle(f"{food}: the six actions (side view)")
+        fig.tight_layout()
+        path = out_dir / f"actions_{food}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sim", required=True, help="folder with skewer_outcomes.csv")
+    ap.add_argument("--out", default="sim_report")
+    ap.add_argument("--snapshots", action="store_true")
+    ap.add_argument("--images", default=str(ROOT / "docs/images"))
+    args = ap.parse_args()
+    sim_csv = pathlib.Path(args.sim) / "skewer_outcomes.csv"
+    if not sim_csv.exists():
+        raise ValueError(
+            f"{sim_csv} not found: run `mjx-bite simulate --out {args.sim}`"
+        )
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    res = compare(pd.read_csv(sim_csv), pd.read_csv(REAL))
+    from mjx_bite.io import atomic_write_text
+
+    text = markdown(res)
+    atomic_write_text(out / "sim_report.md", text)
+    plot(res, out / "sim_vs_real.png")
+    print(text)
+    if args.snapshots:
+        images = pathlib.Path(args.images)
+        images.mkdir(parents=True, exist_ok=True)
+        for p in snapshots(images):
+            print(f"wrote {p}")
+    print(f"wrote {out}/sim_report.md and sim_vs_real.png")
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    main()
