@@ -25,7 +25,8 @@ from mjx_bite.synthetic import make_synthetic
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parent.parent
 
-# env name -> builder(env_config, dim, cache_dir) -> (Env, params, prior or None)
+# env name -> builder(env_config, dim, num_arms, cache_dir, horizon)
+#   -> (Env, params, prior or None)
 ENV_BUILDERS: dict[str, Callable[..., tuple[Env, Any, Any]]] = {}
 
 
@@ -40,8 +41,8 @@ def register_env(name: str):
 
 
 @register_env("synthetic")
-def _build_synthetic(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir):
-    del cache_dir
+def _build_synthetic(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir, horizon):
+    del cache_dir, horizon
     env, params = make_synthetic(
         jax.random.key(int(env_cfg.seed)),
         dim,
@@ -50,6 +51,21 @@ def _build_synthetic(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir):
         scale=float(env_cfg.scale),
     )
     return env, params, None
+
+
+@register_env("table")
+def _build_table(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir, horizon):
+    del horizon  # phases repeat cyclically
+    from mjx_bite.env import build_table
+
+    return build_table(env_cfg, dim, num_arms, cache_dir)
+
+
+@register_env("logged")
+def _build_logged(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir, horizon):
+    from mjx_bite.env import build_logged
+
+    return build_logged(env_cfg, dim, num_arms, cache_dir, horizon=horizon)
 
 
 def load_config(config: ConfigDict | str | os.PathLike) -> ConfigDict:
@@ -124,7 +140,9 @@ def execute_sweep(
     budget = int(cfg.memory_budget_gb * 1024**3) or None
     frames, means, cis = [], [], []
     for dim in dims:
-        env, params, prior = ENV_BUILDERS[base.env.name](base.env, dim, num_arms, cache)
+        env, params, prior = ENV_BUILDERS[base.env.name](
+            base.env, dim, num_arms, cache, horizon
+        )
         if not base.warm_start:
             prior = None
         for name in cfg.algorithms:
