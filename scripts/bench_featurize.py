@@ -1,6 +1,7 @@
 """Times `mjx-bite featurize` on the 2-core CPU and reports its quality numbers.
 
 usage: PYTHONPATH=. python scripts/bench_featurize.py [--synthetic N] [--dims 32,64,128]
+           [--num-instances I] [--num-seeds S]
            [--epochs E] [--report FILE] [--jax-cache DIR]
 
 Runs the featurize command (fresh perception cache) on the simulation's table at
@@ -23,6 +24,8 @@ parser.add_argument("--synthetic", type=int, default=0)
 parser.add_argument("--dims", default="32,64,128,256,512,1024,2048")
 parser.add_argument("--epochs", type=int, default=0, help="0: config default")
 parser.add_argument("--variant", default="", help="featurizer config variant")
+parser.add_argument("--num-instances", type=int, default=0, help="sim override")
+parser.add_argument("--num-seeds", type=int, default=0, help="sim override")
 parser.add_argument("--report", default="bench_featurize.md")
 parser.add_argument("--jax-cache", default="")
 args = parser.parse_args()
@@ -55,6 +58,10 @@ def main() -> None:
     cfg.dims = tuple(int(d) for d in args.dims.split(","))
     if args.epochs:
         cfg.train.epochs = args.epochs
+    if args.num_instances:
+        cfg.sim.num_instances = args.num_instances
+    if args.num_seeds:
+        cfg.sim.num_seeds = args.num_seeds
     flags = {}
     source = f"simulation (num_instances={cfg.sim.num_instances}, "
     source += f"num_seeds={cfg.sim.num_seeds})"

@@ -87,7 +87,13 @@ def _tqdm_factory(bars: list):
     def make(label: str, total: int):
         bar = tqdm(total=total, desc=label, leave=True)
         bars.append(bar)
-        return bar.update
+
+        def update(n: int) -> None:
+            bar.update(n)
+            if bar.n >= total:
+                bar.close()
+
+        return update
 
     return make
 

@@ -20,7 +20,7 @@ import jax
 import numpy as np
 
 from mjx_bite.io import atomic_save_npz, load_npz
-from mjx_bite.perception.table import NUM_ACTIONS
+from mjx_bite.perception.table import BACKGROUNDS, NUM_ACTIONS
 
 
 class ContextTable(NamedTuple):
@@ -85,8 +85,6 @@ def randproj_features(
 
 def make_table(features, table, rates_pred, seen, split) -> ContextTable:
     """Assembles a ContextTable from features [N, d] and an OutcomeTable."""
-    from mjx_bite.perception.table import BACKGROUNDS
-
     names = np.asarray(table.food_names)
     return ContextTable(
         features=np.asarray(features, np.float32),

@@ -101,6 +101,13 @@ def test_featurize_caches_and_excludes_unseen(tiny_table, tmp_path):
     # unseen crops never reach training: garbage there leaves every network and
     # every seen instance's features unchanged (no cache: fresh training)
     no_cache = pipeline.featurize(tiny_table, spec, None)
+    for d in spec.dims:  # same key, fresh training: same features
+        np.testing.assert_allclose(
+            no_cache.contexts[d].features, first.contexts[d].features, atol=1e-6
+        )
+        ctx = first.contexts[d]
+        means = [ctx.features[ctx.food == f].mean(0) for f in np.unique(ctx.food)]
+        assert np.ptp(np.stack(means), axis=0).max() > 0  # foods differ
     unseen = first.contexts[4].food == "banana_ripe"
     spoiled = no_cache.rgbd.copy()
     spoiled[unseen] = 0.5
