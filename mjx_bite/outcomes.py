@@ -246,6 +246,32 @@ class TableSpec(NamedTuple):
     seed: int = 0
 
 
+def table_instances(
+    spec: TableSpec, library: dict
+) -> tuple[Instances, tuple[str, ...]]:
+    """The instances behind the rows of the table of `spec` (for a live environment).
+
+    Row order is food-major, then background, then instance number; the
+    execution-noise key of (row i, seed s) is
+    fold_in(fold_in(fold_in(key(spec.seed), 1), i), s).
+
+    Returns:
+      (Instances with leading axis len(foods) * len(backgrounds) * num_instances,
+       food names indexed by Instances.food).
+    """
+    from mjx_bite.sim import foods as foods_lib
+    from mjx_bite.sim import randomize
+
+    lib = {f: library[f] for f in spec.foods}
+    table_np = foods_lib.food_table(lib)
+    f_idx, b_idx = randomize.grid_indices(
+        len(spec.foods), len(spec.backgrounds), spec.num_instances
+    )
+    b_idx = np.array([BACKGROUNDS.index(spec.backgrounds[b]) for b in b_idx], np.int32)
+    key = jax.random.fold_in(jax.random.key(spec.seed), 0)
+    return randomize.sample_instances(key, table_np, f_idx, b_idx), table_np.names
+
+
 def build_table(
     spec: TableSpec,
     library: dict,
@@ -268,9 +294,8 @@ def build_table(
       (table, cache key, cache hit).
     """
     from mjx_bite.io import content_hash
-    from mjx_bite.sim import foods as foods_lib
-    from mjx_bite.sim import randomize, skewer
     from mjx_bite.sim import scene as scene_lib
+    from mjx_bite.sim import skewer
 
     unknown = [f for f in spec.foods if f not in library]
     if unknown:
@@ -288,6 +313,9 @@ def build_table(
         "backgrounds": {k: np.asarray(v) for k, v in sim_params.backgrounds.items()},
         "noise": sim_params.noise,
         "episode_time": sim_params.episode_time,
+        # the scene itself and the revision of the tine/rollout/sampling code
+        "xml": scene_lib.build_xml(spec.scene),
+        "model_revision": skewer.MODEL_REVISION,
     }
     digest = content_hash(content)
     path = None
@@ -295,15 +323,9 @@ def build_table(
         path = pathlib.Path(cache_dir) / "outcomes" / f"table_{digest}.npz"
         if path.exists():
             return load_table(path), digest, True
-    table_np = foods_lib.food_table(lib)
-    f_idx, b_idx = randomize.grid_indices(
-        len(spec.foods), len(spec.backgrounds), spec.num_instances
-    )
-    b_idx = np.array([BACKGROUNDS.index(spec.backgrounds[b]) for b in b_idx], np.int32)
+    instances, names = table_instances(spec, library)
+    f_idx = np.asarray(instances.food)
     root = jax.random.key(spec.seed)
-    instances = randomize.sample_instances(
-        jax.random.fold_in(root, 0), table_np, f_idx, b_idx
-    )
     scn = scene_lib.make_scene(spec.scene)
     runner = make_runner(skewer.make_attempt(scn, sim_params))
     total = f_idx.size * 6 * spec.num_seeds
@@ -314,7 +336,7 @@ def build_table(
         jax.random.fold_in(root, 1),
         runner,
         instances,
-        table_np.names,
+        names,
         spec.num_seeds,
         chunk_size,
         progress,

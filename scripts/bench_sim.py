@@ -78,6 +78,29 @@ def bench_one(mode: str, batch: int, repeats: int, iterations: int, seed: int) -
     )
 
 
+def nan_check(
+    total: int, batch: int, mode: str, iterations: int, seed: int
+) -> tuple[int, int]:
+    """NaN rollouts among `total` randomized attempts (fresh instances per chunk)."""
+    library = sim.make_library(foods_config.FOODS)
+    table = sim.food_table(library)
+    scn = sim.make_scene(sim.SceneSpec(mode=mode, iterations=iterations))
+    params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
+    runner = outcomes.make_runner(skewer.make_attempt(scn, params))
+    nan, done = 0, 0
+    for c in range(-(-total // batch)):
+        key = jax.random.fold_in(jax.random.key(seed + 1000), c)
+        rng = np.random.default_rng([seed, c])
+        food = rng.integers(0, len(table.names), batch)
+        inst = sim.sample_instances(key, table, food, rng.integers(0, 3, batch))
+        act = jnp.asarray(rng.integers(0, 6, batch), jnp.int32)
+        keys = jax.random.split(jax.random.fold_in(key, 1), batch)
+        out = runner(keys, inst, act)
+        nan += int((~np.asarray(out.valid)).sum())
+        done += batch
+    return nan, done
+
+
 def bench_table(instances: int, chunk: int) -> dict:
     """Times the default CPU table (all foods x 6 actions x 3 backgrounds)."""
     library = sim.make_library(foods_config.FOODS)
@@ -106,6 +129,12 @@ def main() -> None:
     ap.add_argument("--table", action="store_true", help="also time the CPU table")
     ap.add_argument("--table-instances", type=int, default=2)
     ap.add_argument("--table-chunk", type=int, default=128)
+    ap.add_argument(
+        "--nan-rollouts",
+        type=int,
+        default=0,
+        help="also count NaN in this many randomized rollouts (fork mode)",
+    )
     ap.add_argument("--out", default="bench_sim.md")
     args = ap.parse_args()
     device = jax.devices()[0].device_kind
@@ -131,6 +160,17 @@ def main() -> None:
             f"default table: {t['rollouts']} rollouts (all foods x 6 actions x "
             f"3 backgrounds x {args.table_instances} instances) in {t['wall_s']:.1f} s "
             f"including compile; NaN {t['nan']}",
+        ]
+        print(lines[-1])
+    if args.nan_rollouts:
+        batch = int(args.batch.split(",")[0])
+        nan, done = nan_check(
+            args.nan_rollouts, batch, "fork", args.iterations, args.seed
+        )
+        lines += [
+            "",
+            f"NaN check: {nan} NaN in {done} randomized rollouts (fork mode, "
+            f"batch {batch}, {args.iterations} iterations)",
         ]
         print(lines[-1])
     text = "\n".join(lines) + "\n"

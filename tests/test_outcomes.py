@@ -124,3 +124,11 @@ def test_bad_spec_raises(spec, library, params):
         outcomes.build_table(spec._replace(foods=("durian",)), library, params, 8)
     with pytest.raises(ValueError, match="backgrounds"):
         outcomes.build_table(spec._replace(backgrounds=("bowl",)), library, params, 8)
+
+
+def test_table_instances_match_rows(fake, spec, library, params):
+    table, _, _ = outcomes.build_table(spec, library, params, 16)
+    inst, names = outcomes.table_instances(spec, library)
+    assert names == table.food_names
+    np.testing.assert_array_equal(np.asarray(inst.half_size), table.half_size)
+    np.testing.assert_array_equal(np.asarray(inst.background), table.background)

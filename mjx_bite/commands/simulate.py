@@ -43,6 +43,21 @@ def typed(config: ConfigDict):
     return spec, library, params, int(config.chunk_size)
 
 
+def load_or_simulate(config: ConfigDict, cache_dir) -> outcomes.OutcomeTable:
+    """The OutcomeTable of a sim config: from the cache, or simulated (and cached)."""
+    spec, library, params, chunk = typed(config)
+    cache = None if cache_dir is None else pathlib.Path(cache_dir)
+    table, _, _ = outcomes.build_table(
+        spec,
+        library,
+        params,
+        chunk,
+        cache_dir=cache,
+        progress_factory=_tqdm_factory(f"simulate ({spec.scene.mode})"),
+    )
+    return table
+
+
 def _tqdm_factory(desc: str):
     from tqdm.auto import tqdm
 

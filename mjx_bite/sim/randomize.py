@@ -13,6 +13,7 @@ from mjx_bite.sim.tines import TineParams
 
 PLATE_RADIUS_XY = 0.02  # m, item centres are spread over this disc
 WALL_GAP = (0.0005, 0.004)  # m, uniform gap between the item and the rim
+FRICTION_SPREAD = 0.2  # log-normal sigma of the plate friction per instance
 
 
 class Instances(NamedTuple):
@@ -31,7 +32,9 @@ class Instances(NamedTuple):
 
 
 def _sample_one(key, food, background, table):
-    key_size, key_strength, key_yaw, key_xy, key_gap, key_rho = jax.random.split(key, 6)
+    key_size, key_strength, key_yaw, key_xy, key_gap, key_rho, key_mu = (
+        jax.random.split(key, 7)
+    )
     spread = table.size_spread[food]
     scale = 1.0 + spread * jax.random.uniform(key_size, (3,), minval=-1.0, maxval=1.0)
     half = table.half_size[food] * scale
@@ -52,7 +55,8 @@ def _sample_one(key, food, background, table):
         yaw=jax.random.uniform(key_yaw, (), minval=-jnp.pi, maxval=jnp.pi),
         xy=PLATE_RADIUS_XY * jax.random.uniform(key_xy, (2,), minval=-1.0, maxval=1.0),
         density=table.density[food] * (1.0 + 0.05 * jax.random.normal(key_rho, ())),
-        friction=table.friction[food],
+        friction=table.friction[food]
+        * jnp.exp(FRICTION_SPREAD * jax.random.normal(key_mu, ())),
         tine=TineParams(*[strengths[i] for i in range(len(foods_lib.STRENGTHS))]),
         wall_gap=jax.random.uniform(
             key_gap, (), minval=WALL_GAP[0], maxval=WALL_GAP[1]

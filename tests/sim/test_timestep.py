@@ -1,0 +1,56 @@
+"""Convergence in the time step and the calibration script's smoke run (slow)."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mjx_bite import outcomes, sim
+
+
+@pytest.mark.slow
+def test_halving_dt_changes_pooled_success_little(library, sim_params):
+    """Same instances and noise keys at dt = 2 ms and 1 ms (common random numbers)."""
+    rates = []
+    for dt in (0.002, 0.001):
+        spec = outcomes.TableSpec(
+            scene=sim.SceneSpec(dt=dt),
+            foods=tuple(library),
+            num_instances=1,
+            num_seeds=1,
+            seed=7,
+        )
+        table, _, _ = outcomes.build_table(spec, library, sim_params, chunk_size=128)
+        assert table.valid.all()
+        rates.append(table.success.mean())
+    assert abs(rates[0] - rates[1]) <= 0.05, rates
+
+
+@pytest.mark.slow
+def test_calibrate_smoke(tmp_path):
+    state, out = tmp_path / "state.npz", tmp_path / "fit.json"
+    cmd = [
+        sys.executable,
+        "scripts/calibrate.py",
+        "--foods",
+        "banana_ripe",
+        "--generations",
+        "1",
+        "--population",
+        "2",
+        "--instances",
+        "1",
+        "--chunk",
+        "36",
+        "--state",
+        str(state),
+        "--out",
+        str(out),
+    ]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=1200)
+    assert state.exists() and out.exists()
+    # resuming with the same total does no further work and keeps the state
+    again = subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=600)
+    assert "resumed" in again.stdout
+    np.testing.assert_equal(np.load(state)["generation"], 1)
