@@ -1,0 +1,185 @@
+"""Learner-steps/s of the jitted, vmapped runner vs the float64 NumPy loop reference.
+
+Each cell runs make_run (synthetic bandit, K = 6) as jit(vmap(run)) over L learners
+for T rounds, as a sweep does. Compile time is measured apart; timed calls follow a
+warm-up call and end with jax.block_until_ready (the median call is reported). The
+NumPy reference (mjx_bite.bandits.reference) runs one learner after another.
+
+    PYTHONPATH=. python scripts/bench_bandits.py --out results/bench
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import sys
+import tempfile
+import time
+
+import jax
+
+jax.config.update(
+    "jax_compilation_cache_dir", os.path.expanduser("~/.cache/mjx_bite/jax")
+)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from mjx_bite import bandits  # noqa: E402
+from mjx_bite import run as runner  # noqa: E402
+from mjx_bite.bandits import reference  # noqa: E402
+from mjx_bite.synthetic import make_synthetic  # noqa: E402
+
+K = 6
+HYPER = dict(alpha=0.05, reg=1.0, epsilon=0.1)
+CPU_TARGETS = {32: 3.0, 128: 1.0}  # d -> speedup over NumPy at L = 1024
+GPU_TARGETS = {2048: 18_000, 512: 280_000}  # d -> LinUCB learner-steps/s, one H100
+
+
+def parse(argv: list[str]) -> argparse.Namespace:
+    cpu = jax.default_backend() == "cpu"
+    ints = lambda s: [int(v) for v in s.split(",") if v]  # noqa: E731
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--dims", type=ints, default=[32, 128, 512, 2048])
+    p.add_argument(
+        "--learners", type=ints, help="learner counts L",
+        default=[1, 64, 1024] if cpu else [1, 64, 256, 1024, 4096, 16384, 65536],
+    )  # fmt: skip
+    p.add_argument("--algorithms", default="linucb,egreedy")
+    p.add_argument("--steps", type=int, default=64 if cpu else 256, help="rounds T")
+    p.add_argument("--budget-gb", type=float, help="largest learner state to run")
+    p.add_argument("--min-seconds", type=float, default=1.0, help="timing per cell")
+    p.add_argument("--ref-seconds", type=float, default=2.0, help="NumPy timing per d")
+    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("."))
+    args = p.parse_args(argv)
+    args.algorithms = args.algorithms.split(",")
+    if not set(args.algorithms) <= set(bandits.ALGORITHMS):
+        p.error(f"--algorithms must be from {sorted(bandits.ALGORITHMS)}")
+    if min(args.dims + args.learners + [args.steps]) < 1:
+        p.error("dims, learners and steps must be positive")
+    if args.budget_gb is None:  # accelerators report their memory; CPU: 4 GB
+        limit = (jax.devices()[0].memory_stats() or {}).get("bytes_limit")
+        args.budget_gb = 0.4 * limit / 1e9 if limit else 4.0
+    return args
+
+
+def cpu_model() -> str:
+    for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            return f"{line.split(':', 1)[1].strip()} ({os.cpu_count()} cores)"
+    return "unknown CPU"
+
+
+def _median_seconds(call, min_seconds: float) -> float:
+    times, start = [], time.perf_counter()
+    while len(times) < 3 or time.perf_counter() - start < min_seconds:
+        tick = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - tick)
+    return float(np.median(times))
+
+
+def bench_jax(name: str, dim: int, num: int, steps: int, min_seconds: float):
+    """(compile seconds, seconds per call of L learners x T rounds)."""
+    env, params = make_synthetic(jax.random.key(0), dim, K, pool_size=1024)
+    run = runner.make_run(bandits.make(name, K, dim), env, steps, checkpoints=(steps,))
+    hp = bandits.Hyper(
+        **{k: jnp.full((num,), v, jnp.float32) for k, v in HYPER.items()}
+    )
+    keys = jax.random.split(jax.random.key(1), num)
+    start = time.perf_counter()
+    fn = jax.jit(jax.vmap(run, in_axes=(None, 0, 0))).lower(params, hp, keys).compile()
+    compile_s = time.perf_counter() - start
+    call = lambda: jax.block_until_ready(fn(params, hp, keys))  # noqa: E731
+    call()  # warm-up
+    return compile_s, _median_seconds(call, min_seconds)
+
+
+def bench_reference(name: str, dim: int, seconds: float) -> float:
+    """NumPy learner-steps/s of one learner over a stream sized to ~seconds / 3."""
+    rng = np.random.default_rng(0)
+
+    def one(rows: int) -> float:
+        contexts = rng.normal(size=(rows, dim)) / np.sqrt(dim)
+        table = (rng.uniform(size=(rows, K)) < 0.5).astype(np.float64)
+        draws = dict(
+            explore_u=rng.uniform(size=rows), explore_arm=rng.integers(0, K, rows)
+        )
+        start = time.perf_counter()
+        reference.run(name, contexts, bandits.Hyper(**HYPER), loss_table=table, **draws)
+        return time.perf_counter() - start
+
+    rows = int(np.clip(seconds / 3 / (one(4) / 4), 4, 20_000))
+    return rows / float(np.median([one(rows) for _ in range(3)]))
+
+
+def targets(results: dict, cpu: bool) -> list[str]:
+    """PASS/MISS lines for the targets this run measured."""
+    out = []
+    for (name, dim, num), (rate, ref) in sorted(results.items()):
+        if cpu and num == 1024 and dim in CPU_TARGETS:
+            ok, goal = rate >= CPU_TARGETS[dim] * ref, f">= {CPU_TARGETS[dim]:g}x NumPy"
+            out.append(f"- {name} L={num} d={dim}: {rate / ref:.1f}x ({goal})")
+        elif not cpu and name == "linucb" and dim in GPU_TARGETS:
+            best = max(
+                r for (n, d, _), (r, _) in results.items() if (n, d) == (name, dim)
+            )
+            if rate != best:
+                continue
+            ok, goal = rate >= GPU_TARGETS[dim], f">= {GPU_TARGETS[dim]:,}/s"
+            out.append(f"- {name} d={dim} (best at L={num}): {rate:,.0f}/s ({goal})")
+        else:
+            continue
+        out[-1] = out[-1].replace("- ", f"- {'PASS' if ok else 'MISS'}: ", 1)
+    return ["Targets:", *out] if out else []
+
+
+def main(argv: list[str]) -> None:
+    args = parse(argv)
+    dev = jax.devices()[0]
+    lines = [
+        f"# Bandit learner throughput ({dev.platform})",
+        "",
+        f"- device: {dev.device_kind}; host CPU: {cpu_model()}; jax {jax.__version__}",
+        f"- K = {K}, hyper {HYPER}, T = {args.steps} rounds per call, state budget "
+        f"{args.budget_gb:.3g} GB; `scripts/bench_bandits.py {' '.join(argv)}`",
+        "- learner-steps/s = L * T / (median seconds per call), compile excluded; "
+        "NumPy: float64 reference, one learner after another; GB/s (LinUCB): "
+        "(K+1)(d+1)^2 * 4 bytes per learner-step",
+        "",
+        "| algorithm | d | L | state MB | compile s | s/call | learner-steps/s "
+        "| NumPy steps/s | speedup | GB/s |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    results = {}
+    for name in args.algorithms:
+        for dim in args.dims:
+            ref = bench_reference(name, dim, args.ref_seconds)
+            for num in args.learners:
+                state = K * (dim + 1) ** 2 * 4 * num
+                cell = f"| {name} | {dim} | {num} | {state / 1e6:,.1f} |"
+                if state > args.budget_gb * 1e9:
+                    lines.append(f"{cell} over budget | | | | | |")
+                    continue
+                comp, per_call = bench_jax(name, dim, num, args.steps, args.min_seconds)
+                rate = num * args.steps / per_call
+                results[name, dim, num] = (rate, ref)
+                gbs = (K + 1) * (dim + 1) ** 2 * 4 * rate / 1e9
+                lines.append(
+                    f"{cell} {comp:.1f} | {per_call:.4f} | {rate:,.0f} | {ref:,.0f} | "
+                    f"{rate / ref:.1f}x | {f'{gbs:.1f}' if name == 'linucb' else ''} |"
+                )
+                print(lines[-1], flush=True)
+    text = "\n".join([*lines, "", *targets(results, dev.platform == "cpu")]) + "\n"
+    print(text)
+    args.out.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=args.out, delete=False) as tmp:
+        tmp.write(text)
+    os.replace(tmp.name, args.out / f"bench_bandits_{dev.platform}.md")
+    print(f"wrote {args.out / f'bench_bandits_{dev.platform}.md'}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
