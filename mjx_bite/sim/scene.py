@@ -55,8 +55,9 @@ DEFAULT_BACKGROUNDS = {
     "isolated": Background((0.005, 1.0), (0.9, 0.95, 0.001), 1.0, False),
     "wall": Background((0.005, 1.0), (0.9, 0.95, 0.001), 1.0, True),
     # a leaf: a few mm of springy give; the item settles into it, and the
-    # conforming leaf grips it better than the bare glazed plate
-    "lettuce": Background((0.03, 0.6), (0.3, 0.9, 0.004), 1.3, False),
+    # conforming leaf grips it better than the bare glazed plate (a softer
+    # time constant than 0.012 s lets held items creep across the leaf)
+    "lettuce": Background((0.012, 0.8), (0.6, 0.95, 0.003), 1.3, False),
 }
 
 

@@ -26,7 +26,7 @@ from mjx_bite.sim.randomize import Instances
 
 # Bump whenever the tine model, the rollout or the instance sampling changes
 # what an attempt returns: it is part of every outcome-table cache key.
-MODEL_REVISION = 1
+MODEL_REVISION = 2
 NUM_HAPTIC = 64  # samples of the haptic trace
 EPISODE_TIME = 1.15  # s
 SUCCESS_LIFT = 0.5 * actions.LIFT  # m the item's centre must rise
