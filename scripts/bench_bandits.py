@@ -142,7 +142,8 @@ def main(argv: list[str]) -> None:
     lines = [
         f"# Bandit learner throughput ({dev.platform})",
         "",
-        f"- device: {dev.device_kind}; host CPU: {cpu_model()}; jax {jax.__version__}",
+        f"- device: {dev.device_kind}; host CPU: {cpu_model()}; jax {jax.__version__}; "
+        f"load average at start {os.getloadavg()[0]:.1f}",
         f"- K = {K}, hyper {HYPER}, T = {args.steps} rounds per call, state budget "
         f"{args.budget_gb:.3g} GB; `scripts/bench_bandits.py {' '.join(argv)}`",
         "- learner-steps/s = L * T / (median seconds per call), compile excluded; "
