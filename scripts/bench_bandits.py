@@ -19,10 +19,11 @@ import time
 
 import jax
 
-jax.config.update(
-    "jax_compilation_cache_dir", os.path.expanduser("~/.cache/mjx_bite/jax")
-)
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+if "--no-compile-cache" not in sys.argv:  # with it, compile s times cold compiles
+    jax.config.update(
+        "jax_compilation_cache_dir", os.path.expanduser("~/.cache/mjx_bite/jax")
+    )
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
@@ -53,6 +54,7 @@ def parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--min-seconds", type=float, default=1.0, help="timing per cell")
     p.add_argument("--ref-seconds", type=float, default=2.0, help="NumPy timing per d")
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("."))
+    p.add_argument("--no-compile-cache", action="store_true", help="time cold compiles")
     args = p.parse_args(argv)
     args.algorithms = args.algorithms.split(",")
     if not set(args.algorithms) <= set(bandits.ALGORITHMS):
@@ -148,7 +150,8 @@ def main(argv: list[str]) -> None:
         f"{args.budget_gb:.3g} GB; `scripts/bench_bandits.py {' '.join(argv)}`",
         "- learner-steps/s = L * T / (median seconds per call), compile excluded; "
         "NumPy: float64 reference, one learner after another; GB/s (LinUCB): "
-        "(K+1)(d+1)^2 * 4 bytes per learner-step",
+        "(K+1)(d+1)^2 * 4 bytes per learner-step; compile s "
+        f"{'without' if args.no_compile_cache else 'with'} the persistent cache",
         "",
         "| algorithm | d | L | state MB | compile s | s/call | learner-steps/s "
         "| NumPy steps/s | speedup | GB/s |",
