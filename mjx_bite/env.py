@@ -30,6 +30,7 @@ class TableParams(NamedTuple):
     phase_end: jax.Array  # [P] int32 first round after each phase
     pool: jax.Array  # [P, M] int32 instance indices of each phase (padded)
     pool_size: jax.Array  # [P] int32 valid entries of each row of pool
+    linear_loss: jax.Array  # [N] float32 expected loss of the best linear policy's arm
 
 
 def make_schedule(
@@ -102,6 +103,8 @@ def table_params(
         raise ValueError("some (instance, action) has no valid rollout")
     rate = (success & valid).sum(2) / valid.sum(2)
     phase_end, pool, pool_size = schedule
+    shown = np.unique(np.concatenate([p[:n] for p, n in zip(pool, pool_size)]))
+    linear = best_linear_loss(features, 1.0 - rate, shown)
     return TableParams(
         jnp.asarray(features),
         jnp.asarray(success),
@@ -110,7 +113,37 @@ def table_params(
         jnp.asarray(phase_end),
         jnp.asarray(pool),
         jnp.asarray(pool_size),
+        jnp.asarray(linear, jnp.float32),
     )
+
+
+def best_linear_loss(
+    features: np.ndarray,
+    mean_loss: np.ndarray,
+    fit_rows: np.ndarray,
+    reg: float = 1e-3,
+) -> np.ndarray:
+    """Expected loss of the best linear policy's arm on every instance.
+
+    The policy is argmin_a theta_a.[1, x], with theta_a the ridge fit (float64) of
+    the arms' expected losses on the instances the schedule shows: the comparator
+    of "regret against the best linear policy".
+
+    Args:
+      features: [N, d] contexts.
+      mean_loss: [N, K] expected losses.
+      fit_rows: indices of the instances to fit on.
+      reg: ridge regulariser relative to the number of fitted rows.
+
+    Returns:
+      [N] mean_loss[i, policy(x_i)].
+    """
+    x = np.concatenate([np.ones((len(features), 1)), features], axis=1)
+    xf, yf = x[fit_rows].astype(np.float64), mean_loss[fit_rows].astype(np.float64)
+    gram = xf.T @ xf + reg * len(fit_rows) * np.eye(x.shape[1])
+    theta = np.linalg.solve(gram, xf.T @ yf)  # [d', K]
+    arm = np.argmin(x @ theta, axis=1)
+    return mean_loss[np.arange(len(features)), arm]
 
 
 def make_table_env(dim: int, num_arms: int = 6) -> Env:
@@ -130,7 +163,12 @@ def make_table_env(dim: int, num_arms: int = 6) -> Env:
         phase = jnp.searchsorted(params.phase_end, cycle, side="right")
         slot = jax.random.randint(key, (), 0, params.pool_size[phase], jnp.int32)
         inst = params.pool[phase, slot]
-        return Round(params.features[inst], params.mean_loss[inst], inst)
+        return Round(
+            params.features[inst],
+            params.mean_loss[inst],
+            inst,
+            params.linear_loss[inst],
+        )
 
     def loss(key, params: TableParams, state, rnd: Round, action):
         del state

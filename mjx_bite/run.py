@@ -19,6 +19,9 @@ class Round(NamedTuple):
     context: jax.Array  # [d] float32
     mean_loss: jax.Array  # [K] float32 expected loss of each arm
     info: Any  # env-specific pytree (instance index, row index, ...)
+    # [] expected loss of the arm a reference policy (the best linear policy) picks
+    # here, or None when the env has no reference.
+    linear_loss: Any = None
 
 
 class Env(NamedTuple):
@@ -50,6 +53,8 @@ class Metrics(NamedTuple):
     actions: jax.Array | None  # [T] int32, only with record=True
     losses: jax.Array | None  # [T] float32 realised losses, only with record=True
     regret_trace: jax.Array | None  # [T] cumulative pseudo-regret, only with record
+    # [C] cumulative regret against the env's best linear policy (None without one)
+    regret_linear: jax.Array | None = None
 
 
 class _Step(NamedTuple):
@@ -57,6 +62,7 @@ class _Step(NamedTuple):
     loss: jax.Array  # [] float32 realised
     regret: jax.Array  # [] float32 instantaneous pseudo-regret
     optimal: jax.Array  # [] bool
+    regret_linear: jax.Array | None = None  # [] against the linear reference
 
 
 class _Carry(NamedTuple):
@@ -144,6 +150,9 @@ def make_run(
                 loss=jnp.asarray(loss, jnp.float32),
                 regret=rnd.mean_loss[action] - best,
                 optimal=rnd.mean_loss[action] <= best,
+                regret_linear=None
+                if rnd.linear_loss is None
+                else rnd.mean_loss[action] - rnd.linear_loss,
             )
             return carry._replace(agent=agent), step
 
@@ -180,6 +189,9 @@ def summarize(
         actions=steps.action if record else None,
         losses=steps.loss if record else None,
         regret_trace=regret_trace if record else None,
+        regret_linear=None
+        if steps.regret_linear is None
+        else jnp.cumsum(steps.regret_linear)[idx],
     )
 
 

@@ -105,3 +105,22 @@ def test_table_builder_from_cached_stages(monkeypatch):
     assert float(prior.xx[:, 0, 0].sum()) == pytest.approx(8 * 6)  # 8 rows, 1/p = 6
     with pytest.raises(ValueError, match="not a featurizer width"):
         build_table(cfg, 5, 6, None)
+
+
+def test_regret_against_best_linear_policy():
+    """The table env reports regret against the ridge-fitted linear policy too."""
+    food, success, valid, features = small_table()
+    params = table_params(
+        features, success, valid, make_schedule(food, NAMES, [(NAMES, 1)])
+    )
+    # features are near one-hot per food: the best linear policy is each food's best
+    mean = np.asarray(params.mean_loss)
+    np.testing.assert_allclose(params.linear_loss, mean.min(axis=1), atol=0.2)
+    run = jax.jit(
+        make_run(
+            bandits.make("linucb", 6, 3), make_table_env(3), 200, checkpoints=(200,)
+        )
+    )
+    m = run(params, bandits.Hyper(alpha=0.1, reg=1.0), jax.random.key(0), None)
+    assert m.regret_linear.shape == (1,)
+    assert float(m.regret_linear[0]) <= float(m.regret[0]) + 1e-4

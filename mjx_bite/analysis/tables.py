@@ -59,6 +59,8 @@ def summarize_points(
         sel = point == p
         regret = np.asarray(metrics.regret)[sel]  # [S, C]
         final = np.asarray(metrics.final_success)[sel]
+        linear = getattr(metrics, "regret_linear", None)
+        linear = None if linear is None else np.asarray(linear)[sel][:, -1]
         rows.append(
             {
                 "algorithm": algorithm,
@@ -77,6 +79,10 @@ def summarize_points(
                     np.asarray(metrics.optimal_frac)[sel].mean()
                 ),
                 "cum_loss_mean": float(np.asarray(metrics.cum_loss)[sel].mean()),
+                "regret_linear_mean": np.nan
+                if linear is None
+                else float(linear.mean()),
+                "regret_linear_ci95": np.nan if linear is None else float(ci95(linear)),
             }
         )
         means.append(regret.mean(axis=0))

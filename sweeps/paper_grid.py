@@ -1,0 +1,50 @@
+"""The published grids on the simulator: unseen bananas, apple and grape.
+
+Learners see contexts of the unseen foods only (the featurizer was trained
+without them), warm-started from uniformly logged attempts on the seen foods.
+CPU-sized by default; the published scale by override, e.g.
+--config.num_seeds=256 --config.axes.dim='(32, 128, 512, 2048)'.
+"""
+
+from ml_collections import config_dict
+
+from mjx_bite.configs_loader import load_sibling
+
+UNSEEN = ("banana", "banana_unripe", "banana_ripe", "apple", "grape")
+
+
+def get_config() -> config_dict.ConfigDict:
+    cfg = config_dict.ConfigDict()
+    cfg.base = load_sibling(__file__, "../configs/bandit.py")
+    cfg.base.horizon = 1000  # the published study: one pass over 1681 logged rows
+    cfg.base.warm_start = True
+    featurizer = load_sibling(__file__, "../configs/featurizer.py")
+    sim = featurizer.sim
+    del featurizer["sim"]
+    featurizer.unseen = UNSEEN
+    cfg.base.env = config_dict.ConfigDict(
+        dict(
+            name="table",
+            sim=sim,
+            featurizer=featurizer,
+            show="unseen",
+            warm_start=True,
+            seed=0,
+        )
+    )
+    cfg.algorithms = ("linucb", "egreedy")
+    cfg.axes = config_dict.ConfigDict(
+        dict(
+            alpha=(0.001, 0.005, 0.01, 0.05, 0.1, 0.5),
+            epsilon=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
+            reg=(0.001, 0.01, 0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0),
+            dim=(32, 128),
+        )
+    )
+    cfg.num_seeds = 32
+    cfg.seed = 0
+    cfg.chunk_size = 0
+    cfg.memory_budget_gb = 0.0
+    cfg.num_checkpoints = 40
+    cfg.plot_top = 3
+    return cfg
