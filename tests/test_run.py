@@ -12,7 +12,7 @@ from mjx_bite import bandits
 from mjx_bite import run as runner
 from mjx_bite.synthetic import make_synthetic
 
-K, D, T = 6, 4, 300
+K, D, T = 6, 4, 256  # T a multiple of refresh_every: one scan body, quicker compile
 NAMES = sorted(bandits.ALGORITHMS)
 
 
@@ -45,10 +45,8 @@ def _select(tree, i):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_vmapped_run_equals_single_runs(name):
-    """Learner i of jit(vmap(run)) equals jit(run) with the same key and hyper.
-
-    T = 300 with refresh_every = 64 also covers refresh blocks and a remainder.
-    """
+    """Learner i of jit(vmap(run)) equals jit(run) with the same key and hyper
+    (T = 256 in 4 refresh blocks of 64)."""
     _, params = _env()
     num = 3
     hp = _hyper(num)
@@ -72,7 +70,7 @@ def test_metrics_are_consistent():
     np.testing.assert_allclose(m.regret, m.regret_trace[checkpoints - 1])
     np.testing.assert_array_equal(m.action_counts, np.bincount(m.actions, minlength=K))
     np.testing.assert_allclose(m.cum_loss, m.losses.sum(), rtol=1e-6)
-    np.testing.assert_allclose(m.final_success, 1 - m.losses[-30:].mean(), rtol=1e-6)
+    np.testing.assert_allclose(m.final_success, 1 - m.losses[-26:].mean(), rtol=1e-6)
     assert np.all(np.diff(m.regret_trace) >= 0) and 0 <= m.optimal_frac <= 1
     assert set(np.unique(m.losses)) <= {0.0, 1.0}
     assert m.actions.dtype == np.int32 and m.action_counts.dtype == np.int32
@@ -95,9 +93,11 @@ def _noise_env():
 
 def test_common_random_numbers_determinism_and_one_trace():
     """Same seed: the same rounds for every hyperparameter; other seeds differ; a
-    rerun with the same key is identical; new hyperparameter values do not retrace."""
+    rerun with the same key is identical; new hyperparameter values do not retrace.
+    T = 50 in blocks of 16 also covers a remainder block."""
     env = _noise_env()
-    run = runner.make_run(bandits.make("egreedy", K, D), env, 50, record=True)
+    bandit = bandits.make("egreedy", K, D)
+    run = runner.make_run(bandit, env, 50, record=True, refresh_every=16)
     fn = jax.jit(jax.vmap(chex.assert_max_traces(run, n=1), in_axes=(None, 0, 0)))
     hp = _hyper(4)
     keys = jnp.stack([jax.random.key(0)] * 3 + [jax.random.key(1)])
