@@ -6,7 +6,8 @@ simulation study). The nested `sim` config is configs/sim.py (loaded by path
 relative to this file), so `--config.sim.num_instances=...` sets the table.
 
 CPU defaults: 32 x 32 crops (64 x 64 works; training cost grows with pixels),
-a small conv trunk (16, 32, 32 channels), 60 epochs of minibatch 32.
+a small conv trunk (16, 32, 32 channels), 100 epochs of minibatch 32, food-identity
+term weight 2 (train.food_weight; 0 gives the plain SPANet objective).
 """
 
 import importlib.util
@@ -57,11 +58,11 @@ def get_config(variant: str | None = None) -> config_dict.ConfigDict:
     )
     cfg.train = config_dict.ConfigDict(
         dict(
-            epochs=60,
+            epochs=100,
             batch_size=32,
             learning_rate=2e-3,
             endpoint_weight=1.0,
-            food_weight=1.0,
+            food_weight=2.0,
             channels=(16, 32, 32),
             hidden=256,
         )

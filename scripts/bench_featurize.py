@@ -1,7 +1,7 @@
 """Times `mjx-bite featurize` on the 2-core CPU and reports its quality numbers.
 
 usage: PYTHONPATH=. python scripts/bench_featurize.py [--synthetic N] [--dims 32,64,128]
-           [--num-instances I] [--num-seeds S]
+           [--num-instances I] [--num-seeds S] [--set train.epochs=100 ...]
            [--epochs E] [--report FILE] [--jax-cache DIR]
 
 Runs the featurize command (fresh perception cache) on the simulation's table at
@@ -26,6 +26,9 @@ parser.add_argument("--epochs", type=int, default=0, help="0: config default")
 parser.add_argument("--variant", default="", help="featurizer config variant")
 parser.add_argument("--num-instances", type=int, default=0, help="sim override")
 parser.add_argument("--num-seeds", type=int, default=0, help="sim override")
+parser.add_argument(
+    "--set", action="append", default=[], help="featurizer override key=value"
+)
 parser.add_argument("--report", default="bench_featurize.md")
 parser.add_argument("--jax-cache", default="")
 args = parser.parse_args()
@@ -58,6 +61,15 @@ def main() -> None:
     cfg.dims = tuple(int(d) for d in args.dims.split(","))
     if args.epochs:
         cfg.train.epochs = args.epochs
+    for item in args.set:  # e.g. --set train.food_weight=2.0
+        import ast
+
+        key, value = item.split("=", 1)
+        node, *path = key.split(".")
+        target = cfg
+        for part in [node, *path][:-1]:
+            target = target[part]
+        target[key.split(".")[-1]] = ast.literal_eval(value)
     if args.num_instances:
         cfg.sim.num_instances = args.num_instances
     if args.num_seeds:

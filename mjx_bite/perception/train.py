@@ -31,13 +31,13 @@ from mjx_bite.perception import spanet
 class TrainConfig(NamedTuple):
     """Typed training settings (from configs/featurizer.py)."""
 
-    epochs: int = 30
-    batch_size: int = 64
+    epochs: int = 100
+    batch_size: int = 32
     learning_rate: float = 2e-3
     endpoint_weight: float = 1.0
     channels: tuple[int, ...] = (16, 32, 32)
     hidden: int = 256
-    food_weight: float = 0.5  # weight of the food-identity term (0: plain SPANet)
+    food_weight: float = 2.0  # weight of the food-identity term (0: plain SPANet)
 
 
 class Targets(NamedTuple):
