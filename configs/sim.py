@@ -30,6 +30,9 @@ def get_config() -> config_dict.ConfigDict:
     cfg.num_seeds = 1  # execution-noise seeds per instance and action
     cfg.seed = 0
     cfg.chunk_size = 128  # fixed batch per device call (CPU 64-256; GPU 8192+)
+    # one single-shape-class program per class (faster steps, three compiles):
+    # worth it for large tables on a GPU
+    cfg.split_shapes = False
     cfg.foods = tuple(_foods().FOODS)  # which foods to simulate
     cfg.backgrounds = ("isolated", "wall", "lettuce")
     cfg.library = _foods().get_config()  # physical parameters per food

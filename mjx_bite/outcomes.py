@@ -105,6 +105,7 @@ def simulate(
     chunk_size: int,
     progress: Callable[[int], None] | None = None,
     chunk_dir: pathlib.Path | None = None,
+    instance_ids: np.ndarray | None = None,
 ) -> OutcomeTable:
     """Runs every (instance, action, seed) attempt and builds the OutcomeTable.
 
@@ -118,6 +119,8 @@ def simulate(
       progress: called with the number of chunks finished after each chunk.
       chunk_dir: if given, finished chunks are saved there and reused on rerun
         (resume after an interruption).
+      instance_ids: [N] row numbers of these instances in a larger table (their
+        noise keys); default 0..N-1.
 
     Returns:
       The OutcomeTable.
@@ -151,7 +154,8 @@ def simulate(
             parts.append(load_npz(path))
         else:
             batch = jax.tree.map(lambda x, s=sl: x[inst_idx[s]], host)
-            keys = rollout_keys(key, inst_idx[sl], seed[sl])
+            ids = inst_idx[sl] if instance_ids is None else instance_ids[inst_idx[sl]]
+            keys = rollout_keys(key, ids, seed[sl])
             out = jax.device_get(runner(keys, batch, jnp.asarray(act[sl])))
             part = {k: np.asarray(v) for k, v in out._asdict().items()}
             if path is not None:
@@ -244,6 +248,10 @@ class TableSpec(NamedTuple):
     num_instances: int = 2  # per food and background
     num_seeds: int = 1  # noise seeds per instance and action
     seed: int = 0
+    # run each shape class through its own single-class scene (faster per step,
+    # one compile per class); outcomes can differ from the mixed scene only by
+    # floating-point round-off in the solver
+    split_shapes: bool = False
 
 
 def table_instances(
@@ -326,25 +334,76 @@ def build_table(
     instances, names = table_instances(spec, library)
     f_idx = np.asarray(instances.food)
     root = jax.random.key(spec.seed)
-    scn = scene_lib.make_scene(spec.scene)
-    runner = make_runner(skewer.make_attempt(scn, sim_params))
-    total = f_idx.size * 6 * spec.num_seeds
-    num_chunks = -(-total // chunk_size)
-    progress = progress_factory(num_chunks) if progress_factory else None
-    chunk_dir = None if path is None else path.with_suffix(f".chunks{chunk_size}")
-    table = simulate(
-        jax.random.fold_in(root, 1),
-        runner,
-        instances,
-        names,
-        spec.num_seeds,
-        chunk_size,
-        progress,
-        chunk_dir,
-    )
+    if spec.split_shapes:
+        groups = [
+            (np.nonzero(np.asarray(instances.shape) == c)[0], (int(c),))
+            for c in np.unique(np.asarray(instances.shape))
+        ]
+    else:
+        missing = set(np.unique(np.asarray(instances.shape)).tolist()) - set(
+            spec.scene.shapes
+        )
+        if missing:
+            raise ValueError(
+                f"scene carries shape classes {spec.scene.shapes} but the foods need "
+                f"{sorted(missing)}; use all classes or split_shapes=True"
+            )
+        groups = [(np.arange(f_idx.size), tuple(spec.scene.shapes))]
+    sizes = [-(-rows.size * 6 * spec.num_seeds // chunk_size) for rows, _ in groups]
+    progress = progress_factory(sum(sizes)) if progress_factory else None
+    key = jax.random.fold_in(root, 1)
+    parts, done = [], 0
+    for (rows, shapes), size in zip(groups, sizes):
+        scn = scene_lib.make_scene(spec.scene._replace(shapes=shapes))
+        runner = make_runner(skewer.make_attempt(scn, sim_params))
+        sub = jax.tree.map(lambda x, r=rows: np.asarray(x)[r], instances)
+        chunk_dir = None
+        if path is not None:
+            tag = "".join(map(str, shapes))
+            chunk_dir = path.with_suffix(f".chunks{chunk_size}_{tag}")
+
+        def tick(c, offset=done):
+            if progress is not None:
+                progress(offset + c)
+
+        parts.append(
+            (
+                rows,
+                simulate(
+                    key,
+                    runner,
+                    sub,
+                    names,
+                    spec.num_seeds,
+                    chunk_size,
+                    tick,
+                    chunk_dir,
+                    instance_ids=rows,
+                ),
+                chunk_dir,
+            )
+        )
+        done += size
+    table = _merge([(rows, t) for rows, t, _ in parts], f_idx.size)
     if path is not None:
         save_table(path, table)
-        for p in sorted(chunk_dir.glob("chunk*.npz")):
-            p.unlink()
-        chunk_dir.rmdir()
+        for _, _, chunk_dir in parts:
+            for p in sorted(chunk_dir.glob("chunk*.npz")):
+                p.unlink()
+            chunk_dir.rmdir()
     return table, digest, False
+
+
+def _merge(parts: list[tuple[np.ndarray, OutcomeTable]], n: int) -> OutcomeTable:
+    """Scatters the rows of per-group tables back into one table of n rows."""
+    first = parts[0][1]
+    if len(parts) == 1 and np.array_equal(parts[0][0], np.arange(n)):
+        return first
+    out = {}
+    for field in _ARRAY_FIELDS:
+        ref = getattr(first, field)
+        arr = np.zeros((n,) + ref.shape[1:], ref.dtype)
+        for rows, t in parts:
+            arr[rows] = getattr(t, field)
+        out[field] = arr
+    return OutcomeTable(food_names=first.food_names, **out)

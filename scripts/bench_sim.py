@@ -37,11 +37,18 @@ from mjx_bite.sim import scene as scene_lib  # noqa: E402
 from mjx_bite.sim import skewer  # noqa: E402
 
 
-def bench_one(mode: str, batch: int, repeats: int, iterations: int, seed: int) -> dict:
-    """Times one (mode, batch) configuration."""
+def bench_one(
+    mode: str, batch: int, repeats: int, iterations: int, seed: int, shape: int = -1
+) -> dict:
+    """Times one (mode, batch) configuration (shape >= 0: single-class scene)."""
     library = sim.make_library(foods_config.FOODS)
+    if shape >= 0:
+        library = {
+            k: v for k, v in library.items() if sim.foods.SHAPES.index(v.shape) == shape
+        }
     table = sim.food_table(library)
-    spec = sim.SceneSpec(mode=mode, iterations=iterations)
+    shapes = (0, 1, 2) if shape < 0 else (shape,)
+    spec = sim.SceneSpec(mode=mode, iterations=iterations, shapes=shapes)
     scn = sim.make_scene(spec)
     params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
     runner = outcomes.make_runner(skewer.make_attempt(scn, params))
@@ -66,7 +73,7 @@ def bench_one(mode: str, batch: int, repeats: int, iterations: int, seed: int) -
     run_s = float(np.median(times))
     steps = skewer.NUM_HAPTIC * skewer.steps_per_sample(spec.dt)
     return dict(
-        mode=mode,
+        mode=mode if shape < 0 else f"{mode} ({sim.foods.SHAPES[shape]} only)",
         batch=batch,
         iterations=iterations,
         compile_s=compile_s,
@@ -126,6 +133,12 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--iterations", type=int, default=10, help="Newton iterations")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--shapes",
+        default="mixed",
+        help="'mixed' (one scene, all classes) and/or class ids, e.g. "
+        "'mixed,0' adds an ellipsoid-only scene",
+    )
     ap.add_argument("--table", action="store_true", help="also time the CPU table")
     ap.add_argument("--table-instances", type=int, default=2)
     ap.add_argument("--table-chunk", type=int, default=128)
@@ -146,13 +159,18 @@ def main() -> None:
     ]
     for mode in args.modes.split(","):
         for batch in (int(b) for b in args.batch.split(",")):
-            r = bench_one(mode, batch, args.repeats, args.iterations, args.seed)
-            lines.append(
-                f"| {r['mode']} | {r['batch']} | {r['iterations']} | "
-                f"{r['compile_s']:.1f} | {r['run_s']:.2f} | {r['rollouts_s']:.1f} | "
-                f"{r['steps_s']:.0f} | {r['nan']}/{r['rollouts']} |"
-            )
-            print(lines[-1], flush=True)
+            for sh in args.shapes.split(","):
+                shape = -1 if sh == "mixed" else int(sh)
+                r = bench_one(
+                    mode, batch, args.repeats, args.iterations, args.seed, shape
+                )
+                lines.append(
+                    f"| {r['mode']} | {r['batch']} | {r['iterations']} | "
+                    f"{r['compile_s']:.1f} | {r['run_s']:.2f} | "
+                    f"{r['rollouts_s']:.1f} | "
+                    f"{r['steps_s']:.0f} | {r['nan']}/{r['rollouts']} |"
+                )
+                print(lines[-1], flush=True)
     if args.table:
         t = bench_table(args.table_instances, args.table_chunk)
         lines += [

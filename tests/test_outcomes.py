@@ -132,3 +132,16 @@ def test_table_instances_match_rows(fake, spec, library, params):
     assert names == table.food_names
     np.testing.assert_array_equal(np.asarray(inst.half_size), table.half_size)
     np.testing.assert_array_equal(np.asarray(inst.background), table.background)
+
+
+def test_split_shapes_uses_the_same_noise_keys(fake, spec, library, params):
+    whole, key1, _ = outcomes.build_table(spec, library, params, 16)
+    split, key2, _ = outcomes.build_table(
+        spec._replace(split_shapes=True), library, params, 16
+    )
+    assert key1 != key2
+    for a, b in zip(whole[:-1], split[:-1]):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="shape classes"):
+        one = spec._replace(scene=sim.SceneSpec(shapes=(0,)))
+        outcomes.build_table(one, library, params, 16)

@@ -38,6 +38,7 @@ def typed(config: ConfigDict):
         num_instances=int(config.num_instances),
         num_seeds=int(config.num_seeds),
         seed=int(config.seed),
+        split_shapes=bool(config.get("split_shapes", False)),
     )
     params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
     return spec, library, params, int(config.chunk_size)

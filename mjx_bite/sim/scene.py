@@ -40,6 +40,11 @@ class SceneSpec(NamedTuple):
     dt: float = 0.002  # s
     iterations: int = 10  # Newton iterations
     ls_iterations: int = 16
+    # shape classes the food body carries a geom for; every class by default, so
+    # one batch may mix them. A single class gives a faster program (on CPU the
+    # two extra geoms' plate and rim collisions triple the cost of a step) for
+    # batches of that class only.
+    shapes: tuple[int, ...] = (0, 1, 2)
 
 
 class Background(NamedTuple):
@@ -71,7 +76,7 @@ class Scene(NamedTuple):
     fork_body: int
     floor_geom: int
     wall_geom: int
-    food_geoms: tuple[int, int, int]
+    food_geoms: tuple[int, int, int]  # -1 for a class the scene does not carry
     food_sites: tuple[int, int, int, int]
     tendons: tuple[int, ...]
     food_qadr: int
@@ -134,6 +139,15 @@ def build_xml(spec: SceneSpec) -> str:
         )
     if spec.dt <= 0 or spec.iterations < 1 or spec.ls_iterations < 1:
         raise ValueError(f"bad solver settings in {spec}")
+    shapes = tuple(spec.shapes)
+    if (
+        not shapes
+        or any(c not in (0, 1, 2) for c in shapes)
+        or len(set(shapes)) < len(shapes)
+    ):
+        raise ValueError(
+            f"shapes must be distinct classes from (0, 1, 2), got {shapes}"
+        )
     if spec.mode == "fork":
         fork = f"""
     <body name="target" mocap="true" pos="0 0 0.2"/>
@@ -150,6 +164,15 @@ def build_xml(spec: SceneSpec) -> str:
         equality = ""
         actuators = arm.actuator_xml()
     food_geom = 'condim="3" contype="1" conaffinity="1" friction="0.5 0.005 0.0001"'
+    geoms = {
+        0: f'<geom name="food_ellipsoid" type="ellipsoid" size="0.015 0.012 0.008" '
+        f'material="food_mat" {food_geom}/>',
+        1: f'<geom name="food_box" type="box" size="0.0001 0.0001 0.0001" '
+        f'material="food_mat" {food_geom}/>',
+        2: f'<geom name="food_capsule" type="capsule" size="0.0001 0.0001" '
+        f'quat="0.70710678 0 0.70710678 0" material="food_mat" {food_geom}/>',
+    }
+    food_geoms = "\n      ".join(geoms[c] for c in sorted(shapes))
     return f"""
 <mujoco model="mjx_bite_skewer_{spec.mode}">
   <compiler angle="radian" autolimits="true"/>
@@ -179,12 +202,7 @@ def build_xml(spec: SceneSpec) -> str:
     <body name="food" pos="0 0 0.01">
       <freejoint name="food_free"/>
       <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
-      <geom name="food_ellipsoid" type="ellipsoid" size="0.015 0.012 0.008"
-            material="food_mat" {food_geom}/>
-      <geom name="food_box" type="box" size="0.0001 0.0001 0.0001"
-            material="food_mat" {food_geom}/>
-      <geom name="food_capsule" type="capsule" size="0.0001 0.0001"
-            quat="0.70710678 0 0.70710678 0" material="food_mat" {food_geom}/>
+      {food_geoms}
       <site name="food_c" pos="0 0 0"/>
       <site name="s1" pos="{tines.ROT_LEVER} 0 0"/>
       <site name="s1m" pos="{-tines.ROT_LEVER} 0 0"/>
@@ -224,7 +242,10 @@ def make_scene(spec: SceneSpec = SceneSpec()) -> Scene:
         fork_body=mj_model.body("fork").id,
         floor_geom=mj_model.geom("floor").id,
         wall_geom=mj_model.geom("wall").id,
-        food_geoms=tuple(mj_model.geom(n).id for n in FOOD_GEOMS),
+        food_geoms=tuple(
+            mj_model.geom(n).id if c in spec.shapes else -1
+            for c, n in enumerate(FOOD_GEOMS)
+        ),
         food_sites=tuple(mj_model.site(n).id for n in FOOD_SITES),
         tendons=tuple(mj_model.tendon(n).id for n in tines.TENDON_NAMES),
         food_qadr=int(mj_model.jnt_qposadr[food_jnt]),

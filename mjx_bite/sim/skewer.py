@@ -120,6 +120,8 @@ def instance_model(scn: scene_lib.Scene, bgs: dict, inst: Instances, p: actions.
     solimp = jnp.asarray(bgs["solimp"])[inst.background]
     geom_solref, geom_solimp = m.geom_solref, m.geom_solimp
     for k, g in enumerate(scn.food_geoms):
+        if g < 0:  # a single-class scene: instances of other classes are invalid
+            continue
         geom_size = geom_size.at[g].set(jnp.where(shape == k, sizes[k], tiny))
     # the plate has contact priority: its friction and softness are the pair's
     f = scn.floor_geom
