@@ -14,7 +14,6 @@ References:
 
 from __future__ import annotations
 
-import functools
 import io
 import os
 from collections.abc import Sequence
@@ -27,8 +26,7 @@ import numpy as np
 from mjx_bite import bandits
 from mjx_bite.bandits.base import Hyper, Prior
 from mjx_bite.env import TableParams, make_schedule, make_table_env, table_params
-from mjx_bite.run import make_run
-from mjx_bite.sweep import auto_chunk_size, default_memory_budget, learner_keys
+from mjx_bite.sweep import Grid, run_grid
 
 TA_ACTIONS = (4, 5)  # TA0, TA90
 PHASES = (("banana_unripe", 27), ("banana_ripe", 27), ("carrot", 5), ("banana_ripe", 5))
@@ -197,35 +195,28 @@ def run_protocol(
         )  # [G_a, 3]
         hyper = Hyper(*jnp.asarray(np.repeat(settings, num_seeds, axis=0).T))
         seeds = np.tile(np.arange(num_seeds, dtype=np.uint32), len(idx))
-        budget = memory_budget or default_memory_budget(jax.devices()[0])
-        chunk = auto_chunk_size(bandit, horizon, seeds.size, 1, budget)
-        record = _run_learners(bandit, env, horizon, chunk, base_seed)
-        actions, losses, regret = jax.device_get(
-            record(params, hyper, jnp.asarray(seeds), prior)
+        grid = Grid(hyper, seeds, np.zeros(seeds.size, np.int32), ())
+        # Python-level chunks (run_grid): lax.map over chunks stalled XLA on CPU.
+        metrics = run_grid(
+            bandit,
+            env,
+            params,
+            grid,
+            horizon,
+            checkpoints=(horizon,),
+            prior=prior,
+            base_seed=base_seed,
+            memory_budget=memory_budget,
+            progress=False,
+            record=True,
         )
+        actions, losses, regret = metrics.actions, metrics.losses, metrics.regret_trace
         # Instantaneous regret is exactly 0 where the arm ties the best mean loss.
         step = np.diff(regret, axis=1, prepend=0.0)
         shape = (len(idx), num_seeds, horizon)
         for j, g in enumerate(idx):
             out[g] = tuple(a.reshape(shape)[j] for a in (actions, step <= 0.0, losses))
     return ProtocolRecord(*(np.stack([o[i] for o in out]) for i in range(3)))
-
-
-def _run_learners(bandit, env, horizon, chunk, base_seed):
-    run_one = make_run(bandit, env, horizon, checkpoints=(horizon,), record=True)
-
-    def one(params, prior, xs):
-        hp, seed = xs
-        m = run_one(params, hp, learner_keys(seed[None], base_seed)[0], prior)
-        return m.actions, m.losses, m.regret_trace
-
-    @jax.jit
-    def record(params, hyper, seeds, prior):
-        return jax.lax.map(
-            functools.partial(one, params, prior), (hyper, seeds), batch_size=chunk
-        )
-
-    return record
 
 
 def _first(hit: np.ndarray, never: int) -> np.ndarray:

@@ -108,6 +108,11 @@ def state_bytes(bandit: Bandit, refactor: bool = False) -> int:
     return 4 * bandit.num_arms * (width * width * (1 + int(refactor)) + 2 * width)
 
 
+# On a CPU, chunks beyond a few hundred learners leave the caches and have been
+# seen to stall XLA's thread pool; accelerators take whatever memory allows.
+CPU_MAX_CHUNK = 256
+
+
 def default_memory_budget(device: jax.Device) -> int:
     """Bytes one chunk may use: half the accelerator's memory, or 2 GiB on CPU."""
     try:
@@ -126,14 +131,19 @@ def auto_chunk_size(
     num_devices: int,
     budget: int,
     refactor: bool = False,
+    max_chunk: int | None = None,
 ) -> int:
     """Learners per chunk that fit `budget` bytes, a multiple of the device count.
+
+    `max_chunk` caps the learners per device (CPU_MAX_CHUNK on a CPU).
 
     Each learner needs its state about three times (carry in, carry out, update
     temporaries) plus its per-round traces (4 arrays of T words).
     """
     per_learner = 3 * state_bytes(bandit, refactor) + 16 * horizon
     fit = max(1, budget // per_learner) * num_devices
+    if max_chunk:
+        fit = min(fit, max_chunk * num_devices)
     chunk = min(fit, _round_up(num_learners, num_devices))
     return max(num_devices, chunk - chunk % num_devices)
 
@@ -159,6 +169,7 @@ def run_grid(
     devices: Sequence[jax.Device] | None = None,
     resume_dir: str | os.PathLike | None = None,
     progress: bool = True,
+    record: bool = False,
 ) -> Metrics:
     """Runs every learner of the grid; one compiled program for all chunks.
 
@@ -178,6 +189,7 @@ def run_grid(
       devices: devices to shard over (default: all of jax.devices()).
       resume_dir: folder for finished chunks; existing ones are loaded, not rerun.
       progress: show a progress bar over chunks.
+      record: also return per-round actions, losses and regret ([L, T] each).
 
     Returns:
       Metrics with a leading [L] axis, as numpy arrays.
@@ -189,12 +201,24 @@ def run_grid(
     if chunk_size:
         chunk = _round_up(int(chunk_size), num_devices)
     else:
+        cpu = devices[0].platform == "cpu"
         chunk = auto_chunk_size(
-            bandit, horizon, num_learners, num_devices, budget, refactor
+            bandit,
+            horizon,
+            num_learners,
+            num_devices,
+            budget,
+            refactor,
+            max_chunk=CPU_MAX_CHUNK if cpu else None,
         )
     num_chunks = math.ceil(num_learners / chunk)
     run_one = make_run(
-        bandit, env, horizon, checkpoints=checkpoints, refresh_every=refresh_every
+        bandit,
+        env,
+        horizon,
+        checkpoints=checkpoints,
+        refresh_every=refresh_every,
+        record=record,
     )
 
     mesh = Mesh(np.asarray(devices), ("learner",))
