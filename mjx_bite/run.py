@@ -201,6 +201,10 @@ def run_baselines(
 ) -> dict[str, Metrics]:
     """Uniform-random and oracle (best expected arm) policies on the same streams.
 
+    The uniform policy's regret is its expected regret (mean over arms minus the
+    best), which has no sampling noise; its losses, success and action counts come
+    from the arms it actually drew.
+
     Args:
       env: the environment.
       env_params: its params.

@@ -124,10 +124,16 @@ def replay(
     )
     seeds = np.broadcast_to(seed_arr.astype(np.uint32), (num,))
     num_rows, dim = contexts.shape
-    bandit = bandits.make(algorithm, losses.shape[1], dim, **options)
-    env = make_stream_env(num_rows, dim, losses.shape[1], bool(shuffle))
-    run = make_run(bandit, env, num_rows, checkpoints=(num_rows,), record=True)
-    metrics = _run_batch(run, StreamParams(contexts, losses), hyper, seeds, prior)
+    fn = _compiled_replay(
+        algorithm,
+        num_rows,
+        dim,
+        losses.shape[1],
+        bool(shuffle),
+        tuple(sorted(options.items())),
+    )
+    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds))
+    metrics = fn(StreamParams(contexts, losses), hyper, keys, prior)
     out = ReplayResult(
         np.asarray(metrics.actions),
         np.asarray(metrics.losses),
@@ -136,7 +142,11 @@ def replay(
     return out if batched else ReplayResult(*(a[0] for a in out))
 
 
-def _run_batch(run, params, hyper, seeds, prior):
-    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds))
-    fn = jax.jit(jax.vmap(functools.partial(run), in_axes=(None, 0, 0, None)))
-    return fn(params, hyper, keys, prior)
+@functools.lru_cache(maxsize=32)
+def _compiled_replay(algorithm, num_rows, dim, num_arms, shuffle, options):
+    """One jitted, vmapped runner per stream shape and structural choice, reused
+    across replay calls (a new jax.jit per call would compile every time)."""
+    bandit = bandits.make(algorithm, num_arms, dim, **dict(options))
+    env = make_stream_env(num_rows, dim, num_arms, shuffle)
+    run = make_run(bandit, env, num_rows, checkpoints=(num_rows,), record=True)
+    return jax.jit(jax.vmap(run, in_axes=(None, 0, 0, None)))

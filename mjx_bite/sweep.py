@@ -194,6 +194,7 @@ def run_grid(
     Returns:
       Metrics with a leading [L] axis, as numpy arrays.
     """
+    bandits.validate_hyper(*(np.asarray(leaf) for leaf in grid.hyper))
     devices = list(devices or jax.devices())
     num_devices = len(devices)
     num_learners = int(grid.seed.shape[0])

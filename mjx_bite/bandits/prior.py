@@ -32,6 +32,8 @@ def prior_from_data(
     Returns:
       Prior(xx [K, d', d'], xc [K, d']).
     """
+    if not (isinstance(num_arms, int | np.integer) and num_arms >= 1):
+        raise ValueError(f"num_arms must be a positive integer, got {num_arms!r}")
     x = np.asarray(contexts, np.float64)
     a = np.asarray(actions)
     c = np.asarray(losses, np.float64)
