@@ -19,12 +19,12 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from mjx_bite import bandits
 from mjx_bite.bandits.base import Bandit, Hyper, Prior
 from mjx_bite.io import atomic_save_npz, content_hash, load_npz
 from mjx_bite.run import Env, Metrics, make_run
+from mjx_bite.sharding import BatchMesh
 
 HYPER_FIELDS = Hyper._fields  # ("alpha", "reg", "epsilon")
 
@@ -195,12 +195,12 @@ def run_grid(
       Metrics with a leading [L] axis, as numpy arrays.
     """
     bandits.validate_hyper(*(np.asarray(leaf) for leaf in grid.hyper))
-    devices = list(devices or jax.devices())
-    num_devices = len(devices)
+    mesh = BatchMesh(devices)
+    devices, num_devices = mesh.devices, mesh.size
     num_learners = int(grid.seed.shape[0])
     budget = memory_budget or default_memory_budget(devices[0])
     if chunk_size:
-        chunk = _round_up(int(chunk_size), num_devices)
+        chunk = mesh.round_up(int(chunk_size))
     else:
         cpu = devices[0].platform == "cpu"
         chunk = auto_chunk_size(
@@ -222,17 +222,13 @@ def run_grid(
         record=record,
     )
 
-    mesh = Mesh(np.asarray(devices), ("learner",))
-    sharded = NamedSharding(mesh, PartitionSpec("learner"))
-    replicated = NamedSharding(mesh, PartitionSpec())
-
     def run_chunk(params, hyper, seed, prior):
         keys = learner_keys(seed, base_seed)
         return jax.vmap(run_one, in_axes=(None, 0, 0, None))(params, hyper, keys, prior)
 
-    compiled = jax.jit(run_chunk, out_shardings=sharded)
-    params_dev = jax.device_put(env_params, replicated)
-    prior_dev = jax.device_put(prior, replicated) if prior is not None else None
+    compiled = jax.jit(run_chunk, out_shardings=mesh.split)
+    params_dev = mesh.replicate(env_params)
+    prior_dev = mesh.replicate(prior) if prior is not None else None
 
     tag = None
     if resume_dir is not None:
@@ -259,11 +255,9 @@ def run_grid(
             continue
         idx = np.arange(c * chunk, (c + 1) * chunk)
         idx = np.minimum(idx, num_learners - 1)  # pad with copies of the last one
-        hyper = jax.device_put(
-            Hyper(*(np.asarray(leaf)[idx] for leaf in grid.hyper)), sharded
-        )
-        seed = jax.device_put(grid.seed[idx], sharded)
-        out = _gather(compiled(params_dev, hyper, seed, prior_dev))
+        hyper = mesh.shard(Hyper(*(np.asarray(leaf)[idx] for leaf in grid.hyper)))
+        seed = mesh.shard(grid.seed[idx])
+        out = mesh.gather(compiled(params_dev, hyper, seed, prior_dev))
         out = Metrics(*(None if a is None else np.asarray(a) for a in out))
         if path is not None:
             atomic_save_npz(
@@ -277,15 +271,6 @@ def run_grid(
         )
     )
     return Metrics(*(None if a is None else a[:num_learners] for a in stacked))
-
-
-def _gather(metrics: Metrics) -> Metrics:
-    """Device arrays -> host numpy; across hosts, every process gets all learners."""
-    if jax.process_count() > 1:
-        from jax.experimental import multihost_utils
-
-        return multihost_utils.process_allgather(metrics, tiled=True)
-    return jax.device_get(metrics)
 
 
 def _metrics_from_npz(arrays: dict[str, np.ndarray]) -> Metrics:
