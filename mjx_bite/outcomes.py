@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import io
 import pathlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import jax
@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_bite.io import atomic_save_npz, load_npz
+from mjx_bite.sharding import BatchMesh
 from mjx_bite.sim.actions import ACTION_NAMES
 from mjx_bite.sim.randomize import Instances
 from mjx_bite.sim.scene import BACKGROUNDS
@@ -106,8 +107,13 @@ def simulate(
     progress: Callable[[int], None] | None = None,
     chunk_dir: pathlib.Path | None = None,
     instance_ids: np.ndarray | None = None,
+    devices: Sequence[jax.Device] | None = None,
 ) -> OutcomeTable:
     """Runs every (instance, action, seed) attempt and builds the OutcomeTable.
+
+    Each chunk's rollout axis is sharded over every visible device (a 1-D mesh;
+    chunk_size is rounded up to a multiple of the device count), and results are
+    gathered once per chunk; one device runs the same code unchanged.
 
     Args:
       key: PRNG key of the execution noise.
@@ -121,6 +127,7 @@ def simulate(
         (resume after an interruption).
       instance_ids: [N] row numbers of these instances in a larger table (their
         noise keys); default 0..N-1.
+      devices: devices to shard each chunk over (default: all).
 
     Returns:
       The OutcomeTable.
@@ -131,6 +138,8 @@ def simulate(
             f"need instances, num_seeds >= 1, chunk_size >= 1 (got {n}, "
             f"{num_seeds}, {chunk_size})"
         )
+    mesh = BatchMesh(devices)
+    chunk_size = mesh.round_up(chunk_size)
     inst_idx, act, seed = (
         a.ravel()
         for a in np.meshgrid(
@@ -148,7 +157,9 @@ def simulate(
     for c in range(num_chunks):
         sl = slice(c * chunk_size, (c + 1) * chunk_size)
         path = (
-            None if chunk_dir is None else pathlib.Path(chunk_dir) / f"chunk{c:05d}.npz"
+            None
+            if chunk_dir is None
+            else pathlib.Path(chunk_dir) / f"chunk{c:05d}_of{chunk_size}.npz"
         )
         if path is not None and path.exists():
             parts.append(load_npz(path))
@@ -156,7 +167,7 @@ def simulate(
             batch = jax.tree.map(lambda x, s=sl: x[inst_idx[s]], host)
             ids = inst_idx[sl] if instance_ids is None else instance_ids[inst_idx[sl]]
             keys = rollout_keys(key, ids, seed[sl])
-            out = jax.device_get(runner(keys, batch, jnp.asarray(act[sl])))
+            out = mesh.gather(runner(*mesh.shard((keys, batch, jnp.asarray(act[sl])))))
             part = {k: np.asarray(v) for k, v in out._asdict().items()}
             if path is not None:
                 atomic_save_npz(path, **part)

@@ -53,3 +53,60 @@ def test_sharded_sweep_matches_single_device():
     for name in ("linucb", "egreedy"):
         assert result[name]["same_actions"], result
         assert result[name]["max_regret_diff"] < 1e-4, result
+
+
+SIM_SCRIPT = textwrap.dedent(
+    """
+    import json
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+    from configs import foods as foods_config
+    from mjx_bite import outcomes, sim
+    from mjx_bite.sim import skewer
+
+    def attempt(key, inst, action):  # a cheap deterministic stand-in for physics
+        u = jax.random.uniform(key, ())
+        return skewer.Outcome(
+            success=(u < inst.tine.shaft_shear / 5e3) & (action % 2 == 1),
+            valid=u > 0.05, peak_axial_force=u, embedded_depth=inst.half_size[2],
+            insertion_slip=jnp.zeros(()), haptic=jnp.full((skewer.NUM_HAPTIC, 6), u),
+            final_height=jnp.zeros(()), lateral_slip=jnp.zeros(()),
+        )
+
+    library = sim.make_library(foods_config.FOODS)
+    spec = outcomes.TableSpec(scene=sim.SceneSpec(), foods=("apple", "carrot"),
+                              num_instances=2, num_seeds=3, seed=0)
+    inst, names = outcomes.table_instances(spec, library)
+    runner = outcomes.make_runner(attempt)
+    key = jax.random.key(0)
+    one = outcomes.simulate(key, runner, inst, names, 3, 10, devices=jax.devices()[:1])
+    many = outcomes.simulate(key, runner, inst, names, 3, 10)
+    print(json.dumps({
+        "devices": len(jax.devices()),
+        "same": bool(np.array_equal(one.success, many.success)
+                     and np.array_equal(one.valid, many.valid)
+                     and np.allclose(one.haptic, many.haptic)),
+    }))
+    """
+)
+
+
+def test_sharded_simulation_batches_match_single_device():
+    env = dict(
+        os.environ,
+        XLA_FLAGS="--xla_force_host_platform_device_count=4",
+        JAX_PLATFORMS="cpu",
+    )
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    proc = subprocess.run(
+        [sys.executable, "-c", SIM_SCRIPT],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=root,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result == {"devices": 4, "same": True}
