@@ -93,7 +93,7 @@ def test_resume_from_saved_chunks(spec, library, params, tmp_path):
     key = jax.random.key(1)
     args = (key, counting, inst, table.names, 3, 50)
     full = outcomes.simulate(*args, chunk_dir=tmp_path)
-    (tmp_path / "chunk00001.npz").unlink()
+    (tmp_path / "chunk00001_of50.npz").unlink()
     calls.clear()
     again = outcomes.simulate(*args, chunk_dir=tmp_path)
     assert len(calls) == 1  # only the missing chunk ran
