@@ -24,6 +24,20 @@ SUMMARY_COLUMNS = [
 ]
 
 
+# The columns a terminal or report shows of a summary table.
+SHORT_COLUMNS = [
+    "algorithm",
+    "alpha",
+    "reg",
+    "epsilon",
+    "dim",
+    "num_seeds",
+    "regret_mean",
+    "regret_ci95",
+    "final_success_mean",
+]
+
+
 def ci95(values: np.ndarray, axis: int = 0) -> np.ndarray:
     """Half-width 1.96 * sd / sqrt(n) of the mean along `axis` (0 when n == 1)."""
     values = np.asarray(values, np.float64)

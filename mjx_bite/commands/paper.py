@@ -208,18 +208,7 @@ def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
 
 
 def _table_sorted(path: pathlib.Path) -> str:
-    from mjx_bite.analysis.tables import to_markdown
+    from mjx_bite.analysis.tables import SHORT_COLUMNS, to_markdown
 
     df = pd.read_csv(path).sort_values("regret_mean").head(15)
-    cols = [
-        "algorithm",
-        "alpha",
-        "reg",
-        "epsilon",
-        "dim",
-        "num_seeds",
-        "regret_mean",
-        "regret_ci95",
-        "final_success_mean",
-    ]
-    return to_markdown(df[cols])
+    return to_markdown(df[SHORT_COLUMNS])

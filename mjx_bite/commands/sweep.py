@@ -6,7 +6,7 @@ import pathlib
 
 from ml_collections import ConfigDict
 
-from mjx_bite.analysis.tables import to_markdown
+from mjx_bite.analysis.tables import SHORT_COLUMNS, to_markdown
 
 
 def run(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> None:
@@ -15,16 +15,5 @@ def run(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> No
     from mjx_bite.api import execute_sweep
 
     summary = execute_sweep(config, out_dir, cache_dir)
-    cols = [
-        "algorithm",
-        "alpha",
-        "reg",
-        "epsilon",
-        "dim",
-        "num_seeds",
-        "regret_mean",
-        "regret_ci95",
-        "final_success_mean",
-    ]
-    print(to_markdown(summary[cols]))
+    print(to_markdown(summary[SHORT_COLUMNS]))
     print(f"wrote {out_dir}/summary.csv, summary.md, curves.npz, regret_curves.png")

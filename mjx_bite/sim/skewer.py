@@ -168,6 +168,18 @@ def instance_model(scn: scene_lib.Scene, bgs: dict, inst: Instances, p: actions.
     )
 
 
+def _embedded(scn: scene_lib.Scene, inst: Instances, d) -> tuple[jax.Array, jax.Array]:
+    """Embedded tine lengths [4] and tip-inside flags [4] in the current data."""
+    return tines.embedded_lengths(
+        inst.shape,
+        inst.half_size,
+        d.xpos[scn.fork_body],
+        d.xmat[scn.fork_body],
+        d.xpos[scn.food_body],
+        d.xmat[scn.food_body],
+    )
+
+
 def _mjx(fn, *args):
     """Calls an MJX function with the numpy promotion rules it was written for."""
     with jax.numpy_rank_promotion("allow"), jax.numpy_dtype_promotion("standard"):
@@ -229,14 +241,7 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
 
         def step(c: _Carry, _):
             d = c.data
-            lengths, tip_in = tines.embedded_lengths(
-                inst.shape,
-                inst.half_size,
-                d.xpos[scn.fork_body],
-                d.xmat[scn.fork_body],
-                d.xpos[scn.food_body],
-                d.xmat[scn.food_body],
-            )
+            lengths, tip_in = _embedded(scn, inst, d)
             vel = d.ten_velocity[ten]
             force = d.efc_force[row : row + 6]
             # 0 at rest (no cutting resistance while merely holding), 1 once the
@@ -285,14 +290,7 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
         carry = _Carry(d, q0, zero, zero, zero, zero, jnp.zeros((), bool), zero)
         carry, (haptic, poses) = jax.lax.scan(sample, carry, None, length=NUM_HAPTIC)
         d = carry.data
-        lengths, _ = tines.embedded_lengths(
-            inst.shape,
-            inst.half_size,
-            d.xpos[scn.fork_body],
-            d.xmat[scn.fork_body],
-            d.xpos[scn.food_body],
-            d.xmat[scn.food_body],
-        )
+        lengths, _ = _embedded(scn, inst, d)
         rise = d.qpos[fq + 2] - z0
         valid = ~carry.nan
         success = valid & (rise > SUCCESS_LIFT) & (jnp.sum(lengths) > 0.0)
