@@ -21,6 +21,8 @@ SUMMARY_COLUMNS = [
     "final_success_ci95",
     "optimal_frac_mean",
     "cum_loss_mean",
+    "regret_linear_mean",
+    "regret_linear_ci95",
 ]
 
 
