@@ -146,6 +146,8 @@ def _table(path: pathlib.Path, columns: list[str] | None = None, rows: int = 12)
 
 def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
     """report.md: each stage's main table and figure, and a short reading."""
+    from mjx_bite.analysis.tables import row_label
+
     sweep = pd.read_csv(out_dir / "sweep" / "summary.csv")
     learners = sweep[~sweep.algorithm.isin(["uniform", "oracle"])]
     best = learners.nsmallest(1, "regret_mean").iloc[0]
@@ -189,9 +191,8 @@ def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
         "## Reading",
         "",
         (
-            f"On the unseen foods the best learner setting was {best.algorithm} "
-            f"(alpha {best.alpha}, lambda {best['reg']}, epsilon {best.epsilon}, "
-            f"d {best.dim}) with cumulative regret {best.regret_mean:.1f} +- "
+            f"On the unseen foods the best learner setting was {row_label(best)} "
+            f"with cumulative regret {best.regret_mean:.1f} +- "
             f"{best.regret_ci95:.1f} after {int(best.horizon)} rounds, against "
             f"{uniform:.1f} for uniform random choice. In the robot protocol LinUCB "
             f"(alpha {lin.alpha}) first tried TA on ripe banana after a median of "
