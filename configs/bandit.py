@@ -2,6 +2,13 @@
 
 from ml_collections import config_dict
 
+# The published study's grids (Gordon et al., IROS 2020).
+PUBLISHED_AXES = dict(
+    alpha=(0.001, 0.005, 0.01, 0.05, 0.1, 0.5),
+    epsilon=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
+    reg=(0.001, 0.01, 0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0),
+)
+
 
 def get_config(variant: str = "linucb") -> config_dict.ConfigDict:
     """Variants: linucb | egreedy (the algorithm; both share every field)."""

@@ -9,7 +9,9 @@ and the protocol at d = 2048 (for a GPU).
 
 from ml_collections import config_dict
 
-from mjx_bite.configs_loader import load_sibling
+from mjx_bite.configs_loader import load_sibling, load_sibling_module
+
+PUBLISHED_AXES = load_sibling_module(__file__, "bandit.py").PUBLISHED_AXES
 
 
 def get_config() -> config_dict.ConfigDict:
@@ -46,12 +48,7 @@ def get_config() -> config_dict.ConfigDict:
             featurizer=dict(dims=all_dims),
             sweep=dict(
                 base=dict(horizon=1000, env=dict(featurizer=dict(dims=all_dims))),
-                axes=dict(
-                    alpha=(0.001, 0.005, 0.01, 0.05, 0.1, 0.5),
-                    epsilon=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
-                    reg=(0.001, 0.01, 0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0),
-                    dim=(32, 128, 512, 2048),
-                ),
+                axes=dict(**PUBLISHED_AXES, dim=(32, 128, 512, 2048)),
                 num_seeds=256,
             ),
             protocol=dict(dim=2048, num_seeds=1000),

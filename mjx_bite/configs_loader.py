@@ -32,12 +32,17 @@ def load_config_file(spec: str) -> ConfigDict:
 
 
 def _import_config(path: pathlib.Path, variant: str | None) -> ConfigDict:
+    module = _import_module(path)
+    return module.get_config(variant) if variant else module.get_config()
+
+
+def _import_module(path: pathlib.Path):
     module_name = f"_mjx_bite_config_{abs(hash(str(path)))}"
     module_spec = importlib.util.spec_from_file_location(module_name, path)
     module = importlib.util.module_from_spec(module_spec)
     sys.modules[module_name] = module
     module_spec.loader.exec_module(module)
-    return module.get_config(variant) if variant else module.get_config()
+    return module
 
 
 def load_sibling(
@@ -49,3 +54,10 @@ def load_sibling(
     """
     path = (pathlib.Path(this_file).resolve().parent / relative).resolve()
     return _import_config(path, variant)
+
+
+def load_sibling_module(this_file: str, relative: str):
+    """For config files: the module of another config file (to share constants)."""
+    return _import_module(
+        (pathlib.Path(this_file).resolve().parent / relative).resolve()
+    )

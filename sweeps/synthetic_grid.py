@@ -2,7 +2,9 @@
 
 from ml_collections import config_dict
 
-from mjx_bite.configs_loader import load_sibling
+from mjx_bite.configs_loader import load_sibling, load_sibling_module
+
+PUBLISHED_AXES = load_sibling_module(__file__, "../configs/bandit.py").PUBLISHED_AXES
 
 
 def get_config() -> config_dict.ConfigDict:
@@ -10,14 +12,7 @@ def get_config() -> config_dict.ConfigDict:
     cfg.base = load_sibling(__file__, "../configs/bandit.py")
     cfg.base.horizon = 1000
     cfg.algorithms = ("linucb", "egreedy")
-    cfg.axes = config_dict.ConfigDict(
-        dict(
-            alpha=(0.001, 0.005, 0.01, 0.05, 0.1, 0.5),
-            epsilon=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
-            reg=(0.001, 0.01, 0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0),
-            dim=(32,),
-        )
-    )
+    cfg.axes = config_dict.ConfigDict(dict(**PUBLISHED_AXES, dim=(32,)))
     cfg.num_seeds = 32
     cfg.seed = 0
     cfg.chunk_size = 0
