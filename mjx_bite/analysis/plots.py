@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 
 from mjx_bite.io import atomic_write_bytes  # noqa: E402
 
@@ -49,3 +50,45 @@ def plot_regret_curves(
     fig.savefig(buf, format="png")
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def plot_ope_study(df: pd.DataFrame) -> bytes:
+    """PNG bytes: |bias| and sd of the policy value, and the imputed vectors' bias."""
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
+    for target, style in (("instance", "-"), ("food", ":")):
+        for est, color in (("dm", "C0"), ("ips", "C1"), ("dr", "C2")):
+            d = df[(df.target == target) & (df.estimator == est)]
+            label = f"{est.upper()} ({target} target)"
+            if target == "food" and est == "dr":
+                label += ", = DM"  # in-sample per-food model: the correction is 0
+            axes[0].plot(d.n, d.bias.abs(), style, color=color, marker="o", label=label)
+            axes[1].plot(d.n, d.sd, style, color=color, marker="o", label=label)
+            if est != "ips" and target == "instance":
+                axes[2].plot(
+                    d.n,
+                    d.vec_bias_rms.where(d.vec_bias_rms > 0),  # 0: within noise
+                    "-",
+                    color=color,
+                    marker="o",
+                    label=f"{est.upper()} bias (rms)",
+                )
+                axes[2].plot(
+                    d.n,
+                    d.vec_sd,
+                    "--",
+                    color=color,
+                    marker="s",
+                    label=f"{est.upper()} sd",
+                )
+    d = df[(df.target == "instance") & (df.estimator == "dr")]
+    axes[0].plot(d.n, 2 * d.bias_se, color="grey", lw=0.8, label="2 x Monte Carlo se")
+    mc = d.vec_sd / np.sqrt(d.num_reps)  # below this a per-entry bias is unresolved
+    axes[2].plot(d.n, mc, color="grey", lw=0.8, label="DR per-entry Monte Carlo se")
+    titles = ("|bias| of policy value", "sd of policy value", "imputed loss vectors")
+    for ax, title in zip(axes, titles, strict=True):
+        ax.set(xscale="log", yscale="log", xlabel="logged rows n", title=title)
+        ax.legend(fontsize=7)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    plt.close(fig)
+    return buf.getvalue()

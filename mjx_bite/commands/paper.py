@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import json
 import pathlib
-import subprocess
-import sys
 import time
 
 import pandas as pd
@@ -22,7 +20,6 @@ from ml_collections import ConfigDict
 from mjx_bite.io import atomic_write_text, content_hash, write_provenance
 
 STAGES = ("simulate", "featurize", "sweep", "protocol", "ope")
-SCRIPTS = pathlib.Path(__file__).resolve().parents[2] / "scripts"
 
 
 def _apply(target: ConfigDict, overrides: ConfigDict, prefix: str = "") -> None:
@@ -115,22 +112,19 @@ def run(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> No
 def _run_ope(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> None:
     """DM / IPS / DR bias and variance against the simulator's ground truth."""
     del cache_dir
+    from mjx_bite import ope_study
+
     table = pathlib.Path(flags["outcome_dir"]) / "outcome_table.npz"
-    cmd = [
-        sys.executable,
-        str(SCRIPTS / "ope_bias_variance.py"),
-        "--out",
-        str(out_dir),
-        "--outcomes",
-        str(table),
-        "--sizes",
-        ",".join(str(s) for s in config.sizes),
-        "--num-reps",
-        str(int(config.num_reps)),
-        "--seed",
-        str(int(config.seed)),
-    ]
-    subprocess.run(cmd, check=True)
+    mean_loss, food = ope_study.outcome_truth(table)
+    ope_study.run_study(
+        mean_loss,
+        food,
+        [int(n) for n in config.sizes],
+        int(config.num_reps),
+        int(config.seed),
+        out_dir,
+    )
+    write_provenance(out_dir, config)
 
 
 def _table(path: pathlib.Path, columns: list[str] | None = None, rows: int = 12) -> str:
