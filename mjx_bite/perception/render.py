@@ -35,6 +35,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_bite.perception.appearance import Appearance
+from mjx_bite.sim.rotations import rot_z
 
 _SCENE_XML = """
 <mujoco model="bite_camera">
@@ -103,18 +104,6 @@ def make_scene() -> tuple[mjx.Model, mjx.Data]:
     return model, mjx.make_data(model)
 
 
-def _rot_z(yaw: jax.Array) -> jax.Array:
-    c, s = jnp.cos(yaw), jnp.sin(yaw)
-    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
-    return jnp.stack(
-        [
-            jnp.stack([c, -s, zero]),
-            jnp.stack([s, c, zero]),
-            jnp.stack([zero, zero, one]),
-        ]
-    )
-
-
 def _frame_z_along(axis: jax.Array) -> jax.Array:
     """Rotation whose local z is the horizontal unit vector ``axis`` [3]."""
     up = jnp.array([0.0, 0.0, 1.0], jnp.float32)
@@ -129,7 +118,7 @@ def _geom_layout(key: jax.Array, inst: Instances) -> tuple:
     on_leaf = inst.background == LETTUCE
     lift = jnp.where(on_leaf, 2.0 * LEAF_SIZE[2], 0.0)
     major = jnp.stack([jnp.cos(inst.yaw), jnp.sin(inst.yaw), jnp.zeros_like(inst.yaw)])
-    rot_food = _rot_z(inst.yaw)
+    rot_food = rot_z(inst.yaw)
 
     # Food: ellipsoid and box take the half sizes directly; the capsule's axis
     # (local z) lies along the major axis with the vertical half size as radius.
@@ -174,7 +163,7 @@ def _geom_layout(key: jax.Array, inst: Instances) -> tuple:
         [
             jnp.eye(3, dtype=jnp.float32),
             _frame_z_along(rim_axis),
-            _rot_z(leaf_yaw),
+            rot_z(leaf_yaw),
             rot_food,
             rot_food,
             _frame_z_along(major),
@@ -260,9 +249,9 @@ def render_one(
     depth = dist * -dirs[:, 2]  # along the optical axis
 
     food_pos = pos[FOOD0]
-    local = (hit - food_pos[None]) @ _rot_z(inst.yaw) / inst.half_size[None]
+    local = (hit - food_pos[None]) @ rot_z(inst.yaw) / inst.half_size[None]
     food_rgb = _food_colour(k_food, local, look, res * res)
-    leaf_local = (hit - pos[LEAF][None]) @ _rot_z(leaf_yaw)
+    leaf_local = (hit - pos[LEAF][None]) @ rot_z(leaf_yaw)
     veins = 1.0 + 0.08 * jnp.sin(
         60.0 * leaf_local[:, 1] + 20.0 * jnp.abs(leaf_local[:, 0])
     )

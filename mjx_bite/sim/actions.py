@@ -22,6 +22,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from mjx_bite.sim.rotations import rot_x, rot_z
+
 ACTION_NAMES = ("VS0", "VS90", "TV0", "TV90", "TA0", "TA90")
 NUM_ACTIONS = 6
 TILT = 0.5  # rad (~29 deg) from vertical, as on the real robot
@@ -75,22 +77,6 @@ def sample_noise(key: jax.Array, scale: NoiseScale = NoiseScale()) -> ExecNoise:
     )
 
 
-def _rot_z(a: jax.Array) -> jax.Array:
-    c, s = jnp.cos(a), jnp.sin(a)
-    z, o = jnp.zeros_like(a), jnp.ones_like(a)
-    return jnp.stack(
-        [jnp.stack([c, -s, z]), jnp.stack([s, c, z]), jnp.stack([z, z, o])]
-    )
-
-
-def _rot_x(a: jax.Array) -> jax.Array:
-    c, s = jnp.cos(a), jnp.sin(a)
-    z, o = jnp.zeros_like(a), jnp.ones_like(a)
-    return jnp.stack(
-        [jnp.stack([o, z, z]), jnp.stack([z, c, -s]), jnp.stack([z, s, c])]
-    )
-
-
 def fork_rotation(heading: jax.Array, tilt: jax.Array) -> jax.Array:
     """Fork rotation: tines down, tilted by `tilt` towards the heading direction.
 
@@ -98,7 +84,7 @@ def fork_rotation(heading: jax.Array, tilt: jax.Array) -> jax.Array:
     horizontal unit vector at angle `heading`; the tine row (+x) is horizontal
     and perpendicular to h.
     """
-    return _rot_z(heading - jnp.pi / 2) @ _rot_x(tilt + jnp.pi)
+    return rot_z(heading - jnp.pi / 2) @ rot_x(tilt + jnp.pi)
 
 
 def fork_quat(heading: jax.Array, tilt: jax.Array) -> jax.Array:

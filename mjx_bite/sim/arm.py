@@ -18,6 +18,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from mjx_bite.sim.rotations import rot_y, rot_z
+
 D1 = 0.2755
 D2 = 0.41
 L_FOREARM = 0.2073 + 2 * 0.0741
@@ -29,22 +31,6 @@ KP = (3000.0, 3000.0, 2000.0, 300.0, 300.0, 150.0)
 KV = (120.0, 120.0, 80.0, 8.0, 8.0, 4.0)
 ARMATURE = (0.05, 0.05, 0.05, 0.01, 0.01, 0.01)
 IK_DAMPING = 1e-3  # damped least squares lambda (m / rad)
-
-
-def _rz(a: jax.Array) -> jax.Array:
-    c, s = jnp.cos(a), jnp.sin(a)
-    z, o = jnp.zeros_like(a), jnp.ones_like(a)
-    return jnp.stack(
-        [jnp.stack([c, -s, z]), jnp.stack([s, c, z]), jnp.stack([z, z, o])]
-    )
-
-
-def _ry(a: jax.Array) -> jax.Array:
-    c, s = jnp.cos(a), jnp.sin(a)
-    z, o = jnp.zeros_like(a), jnp.ones_like(a)
-    return jnp.stack(
-        [jnp.stack([c, z, s]), jnp.stack([z, o, z]), jnp.stack([-s, z, c])]
-    )
 
 
 class Kinematics(NamedTuple):
@@ -60,15 +46,15 @@ def forward_kinematics(q: jax.Array) -> Kinematics:
     """Fork pose and joint axes for joint angles q [6] (rad)."""
     ez = jnp.array([0.0, 0.0, 1.0])
     base = jnp.asarray(BASE_POS, jnp.float32)
-    rots = [_rz(q[0])]
+    rots = [rot_z(q[0])]
     p_shoulder = base + jnp.array([0.0, 0.0, D1])
-    r2 = rots[0] @ _ry(q[1])
+    r2 = rots[0] @ rot_y(q[1])
     p_elbow = p_shoulder + r2 @ (D2 * ez)
-    r3 = r2 @ _ry(q[2])
-    r4 = r3 @ _rz(q[3])
+    r3 = r2 @ rot_y(q[2])
+    r4 = r3 @ rot_z(q[3])
     p_wrist = p_elbow + r4 @ (L_FOREARM * ez)
-    r5 = r4 @ _ry(q[4])
-    r6 = r5 @ _rz(q[5])
+    r5 = r4 @ rot_y(q[4])
+    r6 = r5 @ rot_z(q[5])
     pos = p_wrist + r6 @ (L_TOOL * ez)
     ey = jnp.array([0.0, 1.0, 0.0])
     axes = jnp.stack([ez, rots[0] @ ey, r2 @ ey, r3 @ ez, r4 @ ey, r5 @ ez])
@@ -113,7 +99,7 @@ def inverse_kinematics(pos: jax.Array, rot: jax.Array) -> jax.Array:
     q2 = jnp.arctan2(r, h) - jnp.arctan2(
         L_FOREARM * jnp.sin(q3), D2 + L_FOREARM * jnp.cos(q3)
     )
-    r3 = _rz(q1) @ _ry(q2 + q3)
+    r3 = rot_z(q1) @ rot_y(q2 + q3)
     w = r3.T @ rot  # = Rz(q4) Ry(q5) Rz(q6)
     q5 = jnp.arccos(jnp.clip(w[2, 2], -1.0, 1.0))
     q4 = jnp.arctan2(w[1, 2], w[0, 2])
