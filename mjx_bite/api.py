@@ -61,6 +61,14 @@ def _build_table(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir, horizo
     return build_table(env_cfg, dim, num_arms, cache_dir)
 
 
+@register_env("live")
+def _build_live(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir, horizon):
+    del horizon  # phases repeat cyclically
+    from mjx_bite.live import build_live
+
+    return build_live(env_cfg, dim, num_arms, cache_dir)
+
+
 @register_env("logged")
 def _build_logged(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir, horizon):
     from mjx_bite.env import build_logged

@@ -265,6 +265,12 @@ class TableSpec(NamedTuple):
     split_shapes: bool = False
 
 
+def table_noise_key(spec: TableSpec) -> jax.Array:
+    """Root of the table's execution noise: row i, seed s uses
+    fold_in(fold_in(root, i), s) (see rollout_keys)."""
+    return jax.random.fold_in(jax.random.key(spec.seed), 1)
+
+
 def table_instances(
     spec: TableSpec, library: dict
 ) -> tuple[Instances, tuple[str, ...]]:
@@ -344,7 +350,6 @@ def build_table(
             return load_table(path), digest, True
     instances, names = table_instances(spec, library)
     f_idx = np.asarray(instances.food)
-    root = jax.random.key(spec.seed)
     if spec.split_shapes:
         groups = [
             (np.nonzero(np.asarray(instances.shape) == c)[0], (int(c),))
@@ -362,7 +367,7 @@ def build_table(
         groups = [(np.arange(f_idx.size), tuple(spec.scene.shapes))]
     sizes = [-(-rows.size * 6 * spec.num_seeds // chunk_size) for rows, _ in groups]
     progress = progress_factory(sum(sizes)) if progress_factory else None
-    key = jax.random.fold_in(root, 1)
+    key = table_noise_key(spec)
     parts, done = [], 0
     for (rows, shapes), size in zip(groups, sizes):
         scn = scene_lib.make_scene(spec.scene._replace(shapes=shapes))

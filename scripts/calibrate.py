@@ -24,7 +24,7 @@ step size follows the spread of the selected steps.
 The state (means, step sizes, best-so-far, generation) is saved after every
 generation to STATE (npz, atomic); rerunning the same command resumes from
 it, so a run longer than one 10-minute device call is several identical
-calls. The best parameters are written to OUT (json) and printed as
+calls. The search means (the fitted parameters) are written to OUT (json) and printed as
 configs/foods.py entries.
 
 GPU (lead):  PYTHONPATH=. python scripts/calibrate.py --generations 30 \
@@ -37,6 +37,7 @@ CPU smoke:   PYTHONPATH=. python scripts/calibrate.py --foods banana_ripe \
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import pathlib
@@ -124,10 +125,20 @@ def evaluate(cands, foods, library, args, key, runner) -> np.ndarray:
     )
     inst = rep._replace(tine=tine, friction=rep.friction * r[:, 5].astype(np.float32))
     inst = jax.tree.map(np.asarray, inst)
-    tab = outcomes.simulate(
-        jax.random.fold_in(key, 1), runner, inst, table.names, args.seeds, args.chunk
-    )
-    rate = outcomes.success_rate(tab)  # [P * per, 6]
+    rate = np.zeros((inst.food.shape[0], 6))
+    for shape in np.unique(inst.shape):  # one single-class program per shape class
+        rows = np.flatnonzero(inst.shape == shape)
+        sub = jax.tree.map(lambda x, r=rows: x[r], inst)
+        tab = outcomes.simulate(
+            jax.random.fold_in(key, 1),
+            runner(int(shape)),
+            sub,
+            table.names,
+            args.seeds,
+            args.chunk,
+            instance_ids=rows,
+        )
+        rate[rows] = outcomes.success_rate(tab)  # [rows, 6]
     rate = rate.reshape(num_p, num_f, 3, n, 6).mean(3)  # grid order: food, bg, inst
     return np.nan_to_num(np.transpose(rate, (1, 0, 2, 3)), nan=0.0)
 
@@ -169,11 +180,12 @@ def main() -> None:
             raise ValueError(
                 f"{state_path} was made for other foods: {list(s['foods'])}"
             )
-        mean, sigma, best, best_loss, gen = (
+        mean, sigma, best, best_loss, mean_loss, gen = (
             s["mean"],
             s["sigma"],
             s["best"],
             s["best_loss"],
+            s["mean_loss"],
             int(s["generation"]),
         )
         print(f"resumed {state_path} at generation {gen}")
@@ -181,9 +193,15 @@ def main() -> None:
         mean = np.log([[getattr(library[f], k) for k in PARAMS] for f in foods])
         sigma = np.full_like(mean, args.sigma)
         best, best_loss, gen = mean.copy(), np.full(len(foods), np.inf), 0
-    scn = sim.make_scene(sim.SceneSpec(mode=args.mode))
+        mean_loss = np.full(len(foods), np.inf)
     params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
-    runner = outcomes.make_runner(skewer.make_attempt(scn, params))
+
+    @functools.cache
+    def runner(shape: int):
+        """Compiled rollouts of a single-shape-class scene (3x cheaper steps on CPU)."""
+        scn = sim.make_scene(sim.SceneSpec(mode=args.mode, shapes=(shape,)))
+        return outcomes.make_runner(skewer.make_attempt(scn, params))
+
     mu = args.population // 2
     w = np.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
     w /= w.sum()
@@ -195,6 +213,7 @@ def main() -> None:
         key = jax.random.fold_in(jax.random.key(args.seed), gen)
         rates = evaluate(cands, foods, library, args, key, runner)
         err = loss(rates, tgt, weight)  # [F, P]
+        mean_loss = err[:, 0]  # candidate 0 is the mean the update starts from
         order = np.argsort(err, axis=1)[:, :mu]
         sel = np.take_along_axis(cands, order[..., None], 1)  # [F, mu, D]
         steps = (sel - mean[:, None]) / np.maximum(sigma[:, None], 1e-9)
@@ -214,20 +233,27 @@ def main() -> None:
             sigma=sigma,
             best=best,
             best_loss=best_loss,
+            mean_loss=mean_loss,
             generation=np.array(gen),
         )
         print(
-            f"generation {gen}: mean rmse {np.sqrt(best_loss).mean():.3f}", flush=True
+            f"generation {gen}: rmse of the means {np.sqrt(mean_loss).mean():.3f}, "
+            f"best draws {np.sqrt(best_loss).mean():.3f} "
+            f"({time.perf_counter() - t_start:.0f} s)",
+            flush=True,
         )
         if time.perf_counter() - t_start > args.time_limit:
             print("time limit reached; rerun the same command to resume")
             break
+    # The search mean, not the best single draw: every loss is a rate of binary
+    # outcomes, so the lowest one seen is biased low (winner's curse), while the
+    # mean is a recombination of many selected candidates.
     fitted = {
-        f: {k: float(np.exp(best[i, j])) for j, k in enumerate(PARAMS)}
+        f: {k: float(np.exp(mean[i, j])) for j, k in enumerate(PARAMS)}
         for i, f in enumerate(foods)
     }
     for i, f in enumerate(foods):
-        fitted[f]["rmse"] = float(np.sqrt(best_loss[i]))
+        fitted[f]["rmse"] = float(np.sqrt(mean_loss[i]))
     atomic_write_text(
         args.out, json.dumps({"generation": gen, "foods": fitted}, indent=2)
     )
