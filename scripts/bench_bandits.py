@@ -176,13 +176,20 @@ def main(argv: list[str]) -> None:
                     f"{rate / ref:.1f}x | {f'{gbs:.1f}' if name == 'linucb' else ''} |"
                 )
                 print(lines[-1], flush=True)
-    text = "\n".join([*lines, "", *targets(results, dev.platform == "cpu")]) + "\n"
-    print(text)
-    args.out.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=args.out, delete=False) as tmp:
-        tmp.write(text)
-    os.replace(tmp.name, args.out / f"bench_bandits_{dev.platform}.md")
+                # the table so far, so an interrupted run still leaves its rows
+                write(args.out, dev.platform, lines, results)
+    print(write(args.out, dev.platform, lines, results))
     print(f"wrote {args.out / f'bench_bandits_{dev.platform}.md'}")
+
+
+def write(out: pathlib.Path, platform: str, lines: list[str], results: dict) -> str:
+    """Writes the table (and target lines) atomically; returns its text."""
+    text = "\n".join([*lines, "", *targets(results, platform == "cpu")]) + "\n"
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=out, delete=False) as tmp:
+        tmp.write(text)
+    os.replace(tmp.name, out / f"bench_bandits_{platform}.md")
+    return text
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ seeds: env "table" (outcomes looked up), env "live" with noise "table" (the
 table's rollouts re-run inside the learners' scan) and env "live" with noise
 "fresh" (new execution noise every round), then prints and writes a table of
 mean realised loss, final success and regret per learner setting, with the
-difference from the table env in units of its standard error (|z| < 2-3 is
+differences from the table env in units of their standard error (|z| < 2-3 is
 agreement within sampling error).
 
     PYTHONPATH=. python scripts/live_vs_table.py --out results/live
@@ -41,6 +41,7 @@ from mjx_bite.configs_loader import load_config_file  # noqa: E402
 from mjx_bite.io import atomic_write_text  # noqa: E402
 
 VARIANTS = (("table", None), ("live", "table"), ("live", "fresh"))
+METRICS = ["final_success_mean", "final_success_ci95", "regret_mean", "regret_ci95"]
 
 
 def apply_override(cfg, item: str) -> None:
@@ -79,17 +80,15 @@ def main() -> None:
         print(f"{df.env.iloc[0]}: {seconds:.1f} s", flush=True)
     table = pd.concat(rows, ignore_index=True)
     keys = ["algorithm", "alpha", "reg", "epsilon", "dim"]
-    ref = table[table.env == "table"].set_index(keys)
-    # the CI half-width is 1.96 standard errors of the seed mean
-    se = lambda df: df.final_success_ci95 / 1.96  # noqa: E731
-    joined = table.join(ref[["final_success_mean", "final_success_ci95"]], on=keys,
-                        rsuffix="_table")  # fmt: skip
-    diff = joined.final_success_mean - joined.final_success_mean_table
-    pooled = np.sqrt(se(joined) ** 2 + (joined.final_success_ci95_table / 1.96) ** 2)
-    table["z_final_success"] = np.where(pooled > 0, diff / np.maximum(pooled, 1e-12), 0)
-    cols = ["env", *keys, "num_seeds", "horizon", "cum_loss_mean",
-            "final_success_mean", "final_success_ci95", "regret_mean",
-            "regret_ci95", "z_final_success", "seconds"]  # fmt: skip
+    ref = table[table.env == "table"][keys + METRICS]
+    joined = table.merge(ref, on=keys, how="left", suffixes=("", "_table"))
+    for metric, ci in zip(METRICS[::2], METRICS[1::2]):
+        # a CI half-width is 1.96 standard errors of the mean over seeds
+        pooled = np.hypot(joined[ci], joined[f"{ci}_table"]) / 1.96
+        diff = joined[metric] - joined[f"{metric}_table"]
+        table[f"z_{metric}"] = np.where(pooled > 0, diff / np.maximum(pooled, 1e-12), 0)
+    cols = ["env", *keys, "num_seeds", "horizon", "cum_loss_mean", *METRICS,
+            "z_final_success_mean", "z_regret_mean", "seconds"]  # fmt: skip
     device = jax.devices()[0]
     header = (
         f"# LiveEnv vs TableEnv\n\ndevice: {device.device_kind} ({device.platform}); "

@@ -1,0 +1,38 @@
+"""scripts/apply_fit.py: a calibration fit lands in configs/foods.py, nothing else."""
+
+import importlib.util
+import pathlib
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _load(path: pathlib.Path, name: str):
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_fit_replaces_only_fitted_values(tmp_path):
+    apply_fit = _load(ROOT / "scripts/apply_fit.py", "apply_fit_script")
+    source = (ROOT / "configs/foods.py").read_text()
+    fit = {
+        "carrot": dict(pen_pressure=7.25e6, shaft_shear=512.3, bearing=1.0e5,
+                       support=0.31, damage_len=0.0123, friction=0.55),
+    }  # fmt: skip
+    new = apply_fit.apply_fit(source, fit)
+    path = tmp_path / "foods.py"
+    path.write_text(new)
+    before = _load(ROOT / "configs/foods.py", "foods_before").FOODS
+    after = _load(path, "foods_after").FOODS
+    for name, value in fit["carrot"].items():
+        assert after["carrot"][name] == pytest.approx(value, rel=1e-3)
+    for key in ("shape", "half_size", "density"):
+        assert after["carrot"][key] == before["carrot"][key]
+    assert {k: v for k, v in after.items() if k != "carrot"} == {
+        k: v for k, v in before.items() if k != "carrot"
+    }
+    with pytest.raises(ValueError, match="durian"):
+        apply_fit.apply_fit(source, {"durian": fit["carrot"]})
