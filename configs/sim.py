@@ -1,7 +1,9 @@
 """Simulation config: scene, instance/seed counts, chunking (`mjx-bite simulate`).
 
-CPU default: 2 instances x 1 noise seed per food and background (all 19 foods x
-3 backgrounds x 6 actions = 684 attempts). Fidelity scale (GPU):
+CPU default: 8 instances x 1 noise seed per food and background (all 19 foods x
+3 backgrounds x 6 actions = 2736 attempts, about 4.5 minutes on 2 cores with
+split_shapes; fewer instances leave the featurizer too little to learn from:
+at 2 per cell its food probe falls to 0.2-0.5). Fidelity scale (GPU):
 --config.num_instances=64 --config.num_seeds=4 --config.chunk_size=8192.
 """
 
@@ -26,13 +28,13 @@ def get_config() -> config_dict.ConfigDict:
     cfg.dt = 0.002
     cfg.iterations = 10
     cfg.ls_iterations = 16
-    cfg.num_instances = 2  # per food and background
+    cfg.num_instances = 8  # per food and background
     cfg.num_seeds = 1  # execution-noise seeds per instance and action
     cfg.seed = 0
     cfg.chunk_size = 128  # fixed batch per device call (CPU 64-256; GPU 8192+)
-    # one single-shape-class program per class (faster steps, three compiles):
-    # worth it for large tables on a GPU
-    cfg.split_shapes = False
+    # one single-shape-class program per class: three compiles, but each step
+    # skips the other classes' geoms (2.2x faster on the 2-core CPU at 8 instances)
+    cfg.split_shapes = True
     cfg.foods = tuple(_foods().FOODS)  # which foods to simulate
     cfg.backgrounds = ("isolated", "wall", "lettuce")
     cfg.library = _foods().get_config()  # physical parameters per food
