@@ -33,7 +33,9 @@ def get_config() -> config_dict.ConfigDict:
         ("carrot", 5),
         ("banana_ripe", 5),
     )
-    cfg.backgrounds = ("isolated", "wall", "lettuce")  # instances the schedule shows
+    # Instances the schedule shows: the robot experiment fed items from a plate,
+    # and its figures (the banana calibration targets) are plate figures.
+    cfg.backgrounds = ("isolated",)
     cfg.learners = (
         config_dict.ConfigDict(dict(algorithm="linucb", alpha=0.05, epsilon=0.0)),
         config_dict.ConfigDict(dict(algorithm="egreedy", alpha=0.0, epsilon=0.0)),
