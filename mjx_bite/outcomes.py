@@ -10,8 +10,10 @@ numbers), so action comparisons are paired.
 
 from __future__ import annotations
 
+import concurrent.futures
 import io
 import pathlib
+import threading
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
@@ -368,38 +370,35 @@ def build_table(
     sizes = [-(-rows.size * 6 * spec.num_seeds // chunk_size) for rows, _ in groups]
     progress = progress_factory(sum(sizes)) if progress_factory else None
     key = table_noise_key(spec)
-    parts, done = [], 0
-    for (rows, shapes), size in zip(groups, sizes):
+    lock, finished = threading.Lock(), [0]
+
+    def tick(_):
+        if progress is not None:
+            with lock:  # chunks of every group count towards one bar
+                finished[0] += 1
+                progress(finished[0])
+
+    def run_group(group):
+        rows, shapes = group
         scn = scene_lib.make_scene(spec.scene._replace(shapes=shapes))
         runner = make_runner(skewer.make_attempt(scn, sim_params))
-        sub = jax.tree.map(lambda x, r=rows: np.asarray(x)[r], instances)
+        sub = jax.tree.map(lambda x: np.asarray(x)[rows], instances)
         chunk_dir = None
         if path is not None:
             tag = "".join(map(str, shapes))
             chunk_dir = path.with_suffix(f".chunks{chunk_size}_{tag}")
+        table = simulate(
+            key, runner, sub, names, spec.num_seeds, chunk_size, tick, chunk_dir,
+            instance_ids=rows,
+        )  # fmt: skip
+        return rows, table, chunk_dir
 
-        def tick(c, offset=done):
-            if progress is not None:
-                progress(offset + c)
-
-        parts.append(
-            (
-                rows,
-                simulate(
-                    key,
-                    runner,
-                    sub,
-                    names,
-                    spec.num_seeds,
-                    chunk_size,
-                    tick,
-                    chunk_dir,
-                    instance_ids=rows,
-                ),
-                chunk_dir,
-            )
-        )
-        done += size
+    # The groups are independent programs with their own noise keys per row, so
+    # results do not depend on their order. On a CPU they run side by side: one
+    # program's compile and its vmapped steps keep little more than one core busy.
+    workers = len(groups) if jax.default_backend() == "cpu" else 1
+    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+        parts = list(pool.map(run_group, groups))
     table = _merge([(rows, t) for rows, t, _ in parts], f_idx.size)
     if path is not None:
         save_table(path, table)
