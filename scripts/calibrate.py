@@ -37,6 +37,7 @@ CPU smoke:   PYTHONPATH=. python scripts/calibrate.py --foods banana_ripe \
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import functools
 import json
 import os
@@ -126,19 +127,23 @@ def evaluate(cands, foods, library, args, key, runner) -> np.ndarray:
     inst = rep._replace(tine=tine, friction=rep.friction * r[:, 5].astype(np.float32))
     inst = jax.tree.map(np.asarray, inst)
     rate = np.zeros((inst.food.shape[0], 6))
-    for shape in np.unique(inst.shape):  # one single-class program per shape class
+
+    def one_class(shape):
+        """Success rates of the rows of one shape class, by its own program."""
         rows = np.flatnonzero(inst.shape == shape)
-        sub = jax.tree.map(lambda x, r=rows: x[r], inst)
+        sub = jax.tree.map(lambda x: x[rows], inst)
         tab = outcomes.simulate(
-            jax.random.fold_in(key, 1),
-            runner(int(shape)),
-            sub,
-            table.names,
-            args.seeds,
-            args.chunk,
-            instance_ids=rows,
-        )
-        rate[rows] = outcomes.success_rate(tab)  # [rows, 6]
+            jax.random.fold_in(key, 1), runner(int(shape)), sub, table.names,
+            args.seeds, args.chunk, instance_ids=rows,
+        )  # fmt: skip
+        return rows, outcomes.success_rate(tab)  # [rows, 6]
+
+    shapes = np.unique(inst.shape)
+    # on a CPU the classes run side by side (one program keeps ~1 core busy)
+    workers = len(shapes) if jax.default_backend() == "cpu" else 1
+    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+        for rows, r in pool.map(one_class, shapes):
+            rate[rows] = r
     rate = rate.reshape(num_p, num_f, 3, n, 6).mean(3)  # grid order: food, bg, inst
     return np.nan_to_num(np.transpose(rate, (1, 0, 2, 3)), nan=0.0)
 
