@@ -17,9 +17,12 @@ so a generation is a handful of device calls; with 6 parameters per food
 and a budget of tens of generations, a diagonal covariance (sep-CMA-style
 per-coordinate step sizes) adapts fast enough, and keeps the state tiny and
 the code short. Candidates of a generation share instances and noise keys
-(common random numbers), so they are ranked on the same draws. The mean
-moves to the weighted recombination of the best half; each coordinate's
-step size follows the spread of the selected steps.
+(common random numbers), so they are ranked on the same draws. Candidate 0
+is the current mean (its error is the reported fit); the mean moves to the
+weighted recombination of the best half of the other draws; each
+coordinate's log step size moves with the mean square of the selected steps
+minus 1, which is zero on average when the ranking is pure noise (an earlier
+rule without that centring shrank the steps under noise alone).
 
 The state (means, step sizes, best-so-far, generation) is saved after every
 generation to STATE (npz, atomic); rerunning the same command resumes from
@@ -163,6 +166,11 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--chunk", type=int, default=256)
     ap.add_argument("--sigma", type=float, default=0.5, help="initial log-space step")
+    ap.add_argument(
+        "--reset-sigma", action="store_true",
+        help="on resume, restart the step sizes at --sigma (e.g. after changing "
+        "--instances, which changes the evaluation noise)",
+    )  # fmt: skip
     ap.add_argument("--mode", default="fork")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--state", default="calib/state.npz")
@@ -193,6 +201,8 @@ def main() -> None:
             s["mean_loss"],
             int(s["generation"]),
         )
+        if args.reset_sigma:
+            sigma = np.full_like(mean, args.sigma)
         print(f"resumed {state_path} at generation {gen}")
     else:
         mean = np.log([[getattr(library[f], k) for k in PARAMS] for f in foods])
@@ -207,24 +217,27 @@ def main() -> None:
         scn = sim.make_scene(sim.SceneSpec(mode=args.mode, shapes=(shape,)))
         return outcomes.make_runner(skewer.make_attempt(scn, params))
 
-    mu = args.population // 2
+    mu = max(1, (args.population - 1) // 2)  # of the population - 1 sampled draws
     w = np.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
     w /= w.sum()
     while gen < args.generations:
         rng = np.random.default_rng([args.seed, gen])
         z = rng.standard_normal((len(foods), args.population, len(PARAMS)))
-        z[:, 0] = 0.0  # candidate 0 is the current mean
+        z[:, 0] = 0.0  # candidate 0 is the current mean: reported, not selected
         cands = np.clip(mean[:, None] + sigma[:, None] * z, lo, hi)
         key = jax.random.fold_in(jax.random.key(args.seed), gen)
         rates = evaluate(cands, foods, library, args, key, runner)
         err = loss(rates, tgt, weight)  # [F, P]
         mean_loss = err[:, 0]  # candidate 0 is the mean the update starts from
-        order = np.argsort(err, axis=1)[:, :mu]
+        order = 1 + np.argsort(err[:, 1:], axis=1)[:, :mu]
         sel = np.take_along_axis(cands, order[..., None], 1)  # [F, mu, D]
         steps = (sel - mean[:, None]) / np.maximum(sigma[:, None], 1e-9)
         mean = np.einsum("m,fmd->fd", w, sel)
-        spread = np.sqrt(np.einsum("m,fmd->fd", w, steps**2))
-        sigma = np.clip(sigma * (0.7 + 0.3 * spread), 0.02, 1.5)
+        # weighted mean square of the selected steps: 1 in expectation when the
+        # ranking is blind (pure noise), so sigma only drifts on real signal:
+        # up when the selected steps are long, down when they are short
+        spread2 = np.einsum("m,fmd->fd", w, steps**2)
+        sigma = np.clip(sigma * np.exp(0.2 * (spread2 - 1.0)), 0.02, 1.5)
         i_best = order[:, 0]
         gen_best = err[np.arange(len(foods)), i_best]
         better = gen_best < best_loss
