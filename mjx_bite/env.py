@@ -6,6 +6,7 @@ the core only sees the Env functions and a params pytree.
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Sequence
 from typing import Any, NamedTuple
@@ -18,6 +19,7 @@ from mjx_bite.logged import LoggedData, check_logged, impute_dm, impute_dr
 from mjx_bite.run import Env, Round
 
 IMPUTATIONS = ("dr", "dm")
+log = logging.getLogger(__name__)
 
 
 class TableParams(NamedTuple):
@@ -87,7 +89,12 @@ def table_params(
     valid: np.ndarray,
     schedule: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> TableParams:
-    """Validates shapes and builds TableParams (means over valid seeds)."""
+    """Validates shapes and builds TableParams (means over valid seeds).
+
+    An instance with an action whose every rollout produced NaN has no defined
+    expected loss for that action: it is left out of the schedule's pools (with
+    a warning), and a phase left with no instance is an error.
+    """
     features = np.asarray(features, np.float32)
     success, valid = np.asarray(success, bool), np.asarray(valid, bool)
     if features.ndim != 2 or success.ndim != 3 or success.shape != valid.shape:
@@ -99,10 +106,10 @@ def table_params(
         raise ValueError(
             f"{features.shape[0]} feature rows but {success.shape[0]} table instances"
         )
-    if not np.all(valid.any(axis=2)):
-        raise ValueError("some (instance, action) has no valid rollout")
-    rate = (success & valid).sum(2) / valid.sum(2)
+    defined = valid.any(axis=2)  # [N, K] at least one valid rollout
+    rate = np.where(defined, (success & valid).sum(2) / np.maximum(valid.sum(2), 1), 0)
     phase_end, pool, pool_size = schedule
+    pool, pool_size = _drop_undefined(pool, pool_size, defined.all(axis=1))
     shown = np.unique(np.concatenate([p[:n] for p, n in zip(pool, pool_size)]))
     linear = best_linear_loss(features, 1.0 - rate, shown)
     return TableParams(
@@ -115,6 +122,30 @@ def table_params(
         jnp.asarray(pool_size),
         jnp.asarray(linear, jnp.float32),
     )
+
+
+def _drop_undefined(
+    pool: np.ndarray, pool_size: np.ndarray, ok: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pools [P, M] without the instances that are not ok ([N] bool)."""
+    kept = [p[:n][ok[p[:n]]] for p, n in zip(pool, pool_size)]
+    dropped = int(sum(n for n in pool_size) - sum(k.size for k in kept))
+    if dropped:
+        empty = [i for i, k in enumerate(kept) if k.size == 0]
+        if empty:
+            raise ValueError(
+                f"schedule phase(s) {empty}: every instance has an action with no "
+                "valid (non-NaN) rollout"
+            )
+        log.warning(
+            "%d schedule entries left out: their instance has an action with no "
+            "valid (non-NaN) rollout",
+            dropped,
+        )
+    out = np.zeros((len(kept), max(k.size for k in kept)), np.int32)
+    for i, k in enumerate(kept):
+        out[i, : k.size] = k
+    return out, np.asarray([k.size for k in kept], np.int32)
 
 
 def best_linear_loss(

@@ -126,7 +126,9 @@ def warm_start_prior(
         raise ValueError(
             f"seen must be [N={params.features.shape[0]}] bool with some True"
         )
-    inst = np.repeat(np.flatnonzero(seen), int(rows_per_instance)).astype(np.int32)
+    # instances with an action whose every rollout was NaN log nothing
+    usable = seen & np.asarray(params.valid).any(axis=2).all(axis=1)
+    inst = np.repeat(np.flatnonzero(usable), int(rows_per_instance)).astype(np.int32)
     num_arms = params.success.shape[1]
 
     def one(key, i):

@@ -124,3 +124,18 @@ def test_regret_against_best_linear_policy():
     m = run(params, bandits.Hyper(alpha=0.1, reg=1.0), jax.random.key(0), None)
     assert m.regret_linear.shape == (1,)
     assert float(m.regret_linear[0]) <= float(m.regret[0]) + 1e-4
+
+
+def test_instances_without_a_valid_rollout_leave_the_schedule(caplog):
+    food, success, valid, features = small_table()
+    valid[1, 4, :] = False  # instance 1 (apple): every TA0 rollout was NaN
+    sched = make_schedule(food, NAMES, [("apple", 2), ("carrot", 2)])
+    with caplog.at_level("WARNING"):
+        params = table_params(features, success, valid, sched)
+    assert "left out" in caplog.text
+    apple_pool = np.asarray(params.pool[0, : int(params.pool_size[0])])
+    assert sorted(apple_pool.tolist()) == [0, 2, 3]
+    assert np.all(np.isfinite(np.asarray(params.mean_loss)))
+    valid[food == 0, 0, :] = False  # no apple instance is usable any more
+    with pytest.raises(ValueError, match=r"phase\(s\) \[0\]"):
+        table_params(features, success, valid, sched)
