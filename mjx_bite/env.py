@@ -129,7 +129,7 @@ def _drop_undefined(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pools [P, M] without the instances that are not ok ([N] bool)."""
     kept = [p[:n][ok[p[:n]]] for p, n in zip(pool, pool_size)]
-    dropped = int(sum(n for n in pool_size) - sum(k.size for k in kept))
+    dropped = int(np.sum(pool_size)) - sum(k.size for k in kept)
     if dropped:
         empty = [i for i, k in enumerate(kept) if k.size == 0]
         if empty:

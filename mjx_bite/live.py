@@ -138,11 +138,11 @@ def build_live(
     spec, library, sim_params, _ = simulate.typed(env_cfg.sim)
     _, table, prior = build_table(env_cfg, dim, num_arms, cache_dir)
     instances, _ = outcomes.table_instances(spec, library)
-    missing = set(np.asarray(instances.shape).tolist()) - set(spec.scene.shapes)
+    missing = outcomes.missing_shapes(spec.scene, instances)
     if missing:  # one learner batch mixes foods, so one scene must carry them all
         raise ValueError(
             f"the live env needs a scene with every shape class; sim.scene carries "
-            f"{spec.scene.shapes}, the foods also need {sorted(missing)}"
+            f"{spec.scene.shapes}, the foods also need {missing}"
         )
     scn = scene_lib.make_scene(spec.scene)
     attempt = skewer.make_attempt(scn, sim_params)

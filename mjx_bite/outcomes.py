@@ -267,6 +267,23 @@ class TableSpec(NamedTuple):
     split_shapes: bool = False
 
 
+def missing_shapes(scene, instances: Instances) -> list[int]:
+    """Shape classes the instances use that the SceneSpec has no geom for."""
+    return sorted(set(np.asarray(instances.shape).tolist()) - set(scene.shapes))
+
+
+def map_groups(fn: Callable, groups: Sequence) -> list:
+    """[fn(g) for g in groups] for groups of rows run by separate programs.
+
+    The groups are independent (each row keeps its own noise key), so results do
+    not depend on their order. On a CPU they run side by side in threads: one
+    program's compile and its vmapped steps keep little more than one core busy.
+    """
+    workers = len(groups) if jax.default_backend() == "cpu" else 1
+    with concurrent.futures.ThreadPoolExecutor(max(1, workers)) as pool:
+        return list(pool.map(fn, groups))
+
+
 def table_noise_key(spec: TableSpec) -> jax.Array:
     """Root of the table's execution noise: row i, seed s uses
     fold_in(fold_in(root, i), s) (see rollout_keys)."""
@@ -358,9 +375,7 @@ def build_table(
             for c in np.unique(np.asarray(instances.shape))
         ]
     else:
-        missing = set(np.unique(np.asarray(instances.shape)).tolist()) - set(
-            spec.scene.shapes
-        )
+        missing = missing_shapes(spec.scene, instances)
         if missing:
             raise ValueError(
                 f"scene carries shape classes {spec.scene.shapes} but the foods need "
@@ -393,12 +408,7 @@ def build_table(
         )  # fmt: skip
         return rows, table, chunk_dir
 
-    # The groups are independent programs with their own noise keys per row, so
-    # results do not depend on their order. On a CPU they run side by side: one
-    # program's compile and its vmapped steps keep little more than one core busy.
-    workers = len(groups) if jax.default_backend() == "cpu" else 1
-    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
-        parts = list(pool.map(run_group, groups))
+    parts = map_groups(run_group, groups)
     table = _merge([(rows, t) for rows, t, _ in parts], f_idx.size)
     if path is not None:
         save_table(path, table)

@@ -27,8 +27,8 @@ rule without that centring shrank the steps under noise alone).
 The state (means, step sizes, best-so-far, generation) is saved after every
 generation to STATE (npz, atomic); rerunning the same command resumes from
 it, so a run longer than one 10-minute device call is several identical
-calls. The search means (the fitted parameters) are written to OUT (json) and printed as
-configs/foods.py entries.
+calls. The search means (the fitted parameters) are written to OUT (json)
+and printed as configs/foods.py entries.
 
 GPU (lead):  PYTHONPATH=. python scripts/calibrate.py --generations 30 \
     --population 16 --instances 8 --seeds 1 --chunk 16384 \
@@ -40,7 +40,6 @@ CPU smoke:   PYTHONPATH=. python scripts/calibrate.py --foods banana_ripe \
 from __future__ import annotations
 
 import argparse
-import concurrent.futures
 import functools
 import json
 import os
@@ -141,12 +140,8 @@ def evaluate(cands, foods, library, args, key, runner) -> np.ndarray:
         )  # fmt: skip
         return rows, outcomes.success_rate(tab)  # [rows, 6]
 
-    shapes = np.unique(inst.shape)
-    # on a CPU the classes run side by side (one program keeps ~1 core busy)
-    workers = len(shapes) if jax.default_backend() == "cpu" else 1
-    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
-        for rows, r in pool.map(one_class, shapes):
-            rate[rows] = r
+    for rows, r in outcomes.map_groups(one_class, np.unique(inst.shape)):
+        rate[rows] = r
     rate = rate.reshape(num_p, num_f, 3, n, 6).mean(3)  # grid order: food, bg, inst
     return np.nan_to_num(np.transpose(rate, (1, 0, 2, 3)), nan=0.0)
 

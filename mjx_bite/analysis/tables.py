@@ -26,18 +26,9 @@ SUMMARY_COLUMNS = [
 ]
 
 
-# The columns a terminal or report shows of a summary table.
-SHORT_COLUMNS = [
-    "algorithm",
-    "alpha",
-    "reg",
-    "epsilon",
-    "dim",
-    "num_seeds",
-    "regret_mean",
-    "regret_ci95",
-    "final_success_mean",
-]
+# The columns a terminal or report shows of a summary table: the DESIGN schema's
+# first ten, less the horizon (one value per table).
+SHORT_COLUMNS = [c for c in SUMMARY_COLUMNS[:10] if c != "horizon"]
 
 
 def ci95(values: np.ndarray, axis: int = 0) -> np.ndarray:
