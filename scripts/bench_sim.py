@@ -150,6 +150,8 @@ def main() -> None:
     )
     ap.add_argument("--out", default="bench_sim.md")
     args = ap.parse_args()
+    from mjx_bite.io import atomic_write_text
+
     device = jax.devices()[0].device_kind
     lines = [
         f"# bench_sim on {device} ({jax.device_count()} device(s))",
@@ -171,6 +173,8 @@ def main() -> None:
                     f"{r['steps_s']:.0f} | {r['nan']}/{r['rollouts']} |"
                 )
                 print(lines[-1], flush=True)
+                # Keep finished rows if a later, larger batch is cut off.
+                atomic_write_text(args.out, "\n".join(lines) + "\n")
     if args.table:
         t = bench_table(args.table_instances, args.table_chunk)
         lines += [
@@ -191,10 +195,7 @@ def main() -> None:
             f"batch {batch}, {args.iterations} iterations)",
         ]
         print(lines[-1])
-    text = "\n".join(lines) + "\n"
-    from mjx_bite.io import atomic_write_text
-
-    atomic_write_text(args.out, text)
+    atomic_write_text(args.out, "\n".join(lines) + "\n")
     print(f"wrote {args.out}")
 
 
