@@ -84,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
         )
         flags.DEFINE_bool("debug", False, "print full tracebacks", flag_values=fv)
         flags.DEFINE_bool(
-            "distributed", False,
+            "distributed",
+            False,
             "call jax.distributed.initialize() first (one process per host)",
             flag_values=fv,
         )

@@ -15,7 +15,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_bite.logged import LoggedData, check_logged, impute_dm, impute_dr
+from mjx_bite.imputation import impute_dm, impute_dr
+from mjx_bite.logged import LoggedData, check_logged
 from mjx_bite.run import Env, Round
 
 IMPUTATIONS = ("dr", "dm")

@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_bite.logged import impute_arrays
+from mjx_bite.imputation import impute_arrays
 
 METHODS = ("dm", "ips", "dr")
 
@@ -163,7 +163,7 @@ def estimate(
       losses: [n] observed losses.
       propensities: [n] logging probability of each logged action, in (0, 1].
       target_probs: [n, K] target policy's action probabilities per row.
-      loss_hat: [n, K] loss model (e.g. `logged.impute_dm`).
+      loss_hat: [n, K] loss model (e.g. `imputation.impute_dm`).
       bootstrap: number of bootstrap resamples of the rounds; 0 for none.
       key: typed PRNG key, required when bootstrap > 0.
       confidence: level of the percentile interval, in (0, 1).

@@ -1,4 +1,4 @@
-"""Batched skewer rollouts -> OutcomeTable (instances x actions x seeds), cache, CSV.
+"""Batched skewer rollouts -> OutcomeTable (instances x actions x seeds), cached.
 
 Every (instance, action, seed) triple is one attempt. The triples are
 flattened, padded to a multiple of a FIXED chunk size and run chunk by chunk
@@ -11,7 +11,6 @@ numbers), so action comparisons are paired.
 from __future__ import annotations
 
 import concurrent.futures
-import io
 import pathlib
 import threading
 from collections.abc import Callable, Sequence
@@ -22,6 +21,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_bite.io import atomic_save_npz, load_npz
+from mjx_bite.outcome_table import (
+    ARRAY_FIELDS,
+    CSV_COLUMNS,
+    OutcomeTable,
+    csv_rows,
+    load_table,
+    save_table,
+    success_rate,
+    write_csv,
+)
 from mjx_bite.sharding import BatchMesh
 from mjx_bite.sim.actions import ACTION_NAMES
 from mjx_bite.sim.randomize import Instances
@@ -40,49 +49,6 @@ __all__ = [
     "success_rate",
     "write_csv",
 ]
-
-CSV_COLUMNS = ("food", "background", "pitch", "roll_deg", "trials", "successes")
-PITCHES = ("VS", "TV", "TA")
-_ARRAY_FIELDS = (
-    "success",
-    "valid",
-    "food",
-    "background",
-    "shape",
-    "half_size",
-    "yaw",
-    "xy",
-    "peak_axial_force",
-    "embedded_depth",
-    "insertion_slip",
-    "haptic",
-)
-
-
-class OutcomeTable(NamedTuple):
-    """Simulated outcomes (numpy; N instances, 6 actions, S noise seeds)."""
-
-    success: np.ndarray  # [N, 6, S] bool
-    valid: np.ndarray  # [N, 6, S] bool, False where the rollout produced NaN
-    food: np.ndarray  # [N] int32 index into food_names
-    background: np.ndarray  # [N] int32 index into BACKGROUNDS
-    shape: np.ndarray  # [N] int32 shape class: 0 ellipsoid, 1 box, 2 capsule
-    half_size: np.ndarray  # [N, 3] float32 metres, axis 0 = major axis
-    yaw: np.ndarray  # [N] float32 rad, major-axis direction on the plate
-    xy: np.ndarray  # [N, 2] float32 metres, item centre on the plate
-    peak_axial_force: np.ndarray  # [N, 6, S] float32 N
-    embedded_depth: np.ndarray  # [N, 6, S] float32 m (max embedded tine length)
-    insertion_slip: np.ndarray  # [N, 6, S] float32 m
-    haptic: np.ndarray  # [N, 6, S, 64, 6] float32 fork force/torque, 64 samples
-    food_names: tuple[str, ...]
-
-
-def success_rate(table: OutcomeTable) -> np.ndarray:
-    """Mean success over valid seeds, [N, 6] float (NaN where no seed is valid)."""
-    n = table.valid.sum(-1)
-    hits = (table.success & table.valid).sum(-1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(n > 0, hits / np.maximum(n, 1), np.nan)
 
 
 def rollout_keys(key: jax.Array, instance: np.ndarray, seed: np.ndarray) -> jax.Array:
@@ -198,58 +164,6 @@ def simulate(
         .reshape(n, 6, num_seeds, NUM_HAPTIC, 6),
         food_names=tuple(food_names),
     )
-
-
-def save_table(path: pathlib.Path, table: OutcomeTable) -> pathlib.Path:
-    """Saves the table as one npz (atomic)."""
-    arrays = {k: getattr(table, k) for k in _ARRAY_FIELDS}
-    return atomic_save_npz(path, food_names=np.array(table.food_names), **arrays)
-
-
-def load_table(path: pathlib.Path) -> OutcomeTable:
-    """Loads a table written by save_table."""
-    raw = load_npz(path)
-    return OutcomeTable(
-        food_names=tuple(str(x) for x in raw["food_names"]),
-        **{k: raw[k] for k in _ARRAY_FIELDS},
-    )
-
-
-def csv_rows(table: OutcomeTable) -> list[tuple]:
-    """One row per simulated (food, background, pitch, roll) cell (real-file schema).
-
-    NaN rollouts are left out of `trials`.
-    """
-    rows = []
-    ok = table.success & table.valid
-    for f, name in enumerate(table.food_names):
-        for b, bg in enumerate(BACKGROUNDS):
-            sel = (table.food == f) & (table.background == b)
-            if not sel.any():
-                continue
-            for a in range(6):
-                trials = int(table.valid[sel, a].sum())
-                successes = int(ok[sel, a].sum())
-                rows.append(
-                    (name, bg, PITCHES[a // 2], 90 * (a % 2), trials, successes)
-                )
-    return rows
-
-
-def csv_text(table: OutcomeTable) -> str:
-    """skewer_outcomes.csv content."""
-    buf = io.StringIO()
-    buf.write(",".join(CSV_COLUMNS) + "\n")
-    for row in csv_rows(table):
-        buf.write(",".join(str(x) for x in row) + "\n")
-    return buf.getvalue()
-
-
-def write_csv(path: pathlib.Path, table: OutcomeTable) -> pathlib.Path:
-    """Writes skewer_outcomes.csv atomically."""
-    from mjx_bite.io import atomic_write_text
-
-    return atomic_write_text(path, csv_text(table))
 
 
 class TableSpec(NamedTuple):
@@ -425,7 +339,7 @@ def _merge(parts: list[tuple[np.ndarray, OutcomeTable]], n: int) -> OutcomeTable
     if len(parts) == 1 and np.array_equal(parts[0][0], np.arange(n)):
         return first
     out = {}
-    for field in _ARRAY_FIELDS:
+    for field in ARRAY_FIELDS:
         ref = getattr(first, field)
         arr = np.zeros((n,) + ref.shape[1:], ref.dtype)
         for rows, t in parts:

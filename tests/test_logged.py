@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_bite import logged
+from mjx_bite import imputation, logged
 from mjx_bite.logged import LoggedData
 
 
@@ -156,7 +156,7 @@ def _hand_data() -> LoggedData:
 
 
 def test_impute_dm_hand_computed():
-    dm = logged.impute_dm(_hand_data(), num_arms=3)
+    dm = imputation.impute_dm(_hand_data(), num_arms=3)
     assert dm.dtype == np.float64
     # l_hat(a) = [1/2, 1, fallback = food mean 2/3]; l_hat(b) = [0, 0, 0] (fallback
     # to b's mean loss 0 for actions 0 and 1).
@@ -165,7 +165,7 @@ def test_impute_dm_hand_computed():
 
 
 def test_impute_dr_hand_computed():
-    dr = logged.impute_dr(_hand_data(), num_arms=3)
+    dr = imputation.impute_dr(_hand_data(), num_arms=3)
     p = np.float64(np.float32(1 / 3))  # stored propensity, float32 then widened
     # Row 0: a_obs = 0, l = 1: l_DR[0] = 0.5 + (1 - 0.5) / p (= 0.5 + 3 * 0.5 = 2).
     # Row 1: a_obs = 0, l = 0: 0.5 + (0 - 0.5) / p = -1. Row 2: a_obs = 1, l = 1:
@@ -183,14 +183,14 @@ def test_impute_dr_hand_computed():
 
 def test_impute_dr_nonuniform_propensity():
     data = _hand_data()._replace(propensity=np.array([0.5, 0.25, 1.0, 0.8], np.float32))
-    dr = logged.impute_dr(data, num_arms=3)
+    dr = imputation.impute_dr(data, num_arms=3)
     np.testing.assert_allclose(dr[:, 0], [0.5 + 0.5 / 0.5, 0.5 - 0.5 / 0.25, 0.5, 0.0])
 
 
 def test_impute_arrays_matches_numpy():
     data = logged.check_logged(_tiny(8))
     names, food_id = np.unique(data.food, return_inverse=True)
-    dm, dr = jax.jit(logged.impute_arrays, static_argnums=(4, 5))(
+    dm, dr = jax.jit(imputation.impute_arrays, static_argnums=(4, 5))(
         jnp.asarray(food_id, jnp.int32),
         jnp.asarray(data.action),
         jnp.asarray(data.loss),
@@ -198,8 +198,8 @@ def test_impute_arrays_matches_numpy():
         names.size,
         6,
     )
-    np.testing.assert_allclose(dm, logged.impute_dm(data), atol=1e-6)
-    np.testing.assert_allclose(dr, logged.impute_dr(data), atol=1e-5)
+    np.testing.assert_allclose(dm, imputation.impute_dm(data), atol=1e-6)
+    np.testing.assert_allclose(dr, imputation.impute_dr(data), atol=1e-5)
 
 
 def test_generate_logged():

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_bite import logged, ope
+from mjx_bite import imputation, logged, ope
 
 
 def _problem(n: int = 50, k: int = 4, seed: int = 0):
@@ -67,10 +67,10 @@ def test_dr_on_imputed_vectors_is_mean_of_dr_imputation():
         losses=data.loss,
         propensities=data.propensity,
         target_probs=pi,
-        loss_hat=logged.impute_dm(data),
+        loss_hat=imputation.impute_dm(data),
     )
     assert value == pytest.approx(
-        (pi * logged.impute_dr(data)).sum(1).mean(), abs=1e-12
+        (pi * imputation.impute_dr(data)).sum(1).mean(), abs=1e-12
     )
 
 
@@ -232,10 +232,10 @@ def test_study_rep_matches_estimate():
         propensity=np.full(n, 1 / k, np.float32),
         x=np.zeros((n, 0), np.float32),
     )
-    dm = logged.impute_dm(data)
+    dm = imputation.impute_dm(data)
     np.testing.assert_allclose(np.asarray(err[0]) + mean_loss, dm, atol=1e-5)
     np.testing.assert_allclose(
-        np.asarray(err[1]) + mean_loss, logged.impute_dr(data), atol=1e-5
+        np.asarray(err[1]) + mean_loss, imputation.impute_dr(data), atol=1e-5
     )
     inputs = dict(
         actions=data.action,
