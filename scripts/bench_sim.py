@@ -35,6 +35,7 @@ from configs import foods as foods_config  # noqa: E402
 from mjx_bite import outcomes, sim  # noqa: E402
 from mjx_bite.sim import scene as scene_lib  # noqa: E402
 from mjx_bite.sim import skewer  # noqa: E402
+from mjx_bite.sim.actions import ACTION_NAMES  # noqa: E402
 
 
 def bench_one(
@@ -87,25 +88,38 @@ def bench_one(
 
 def nan_check(
     total: int, batch: int, mode: str, iterations: int, seed: int
-) -> tuple[int, int]:
-    """NaN rollouts among `total` randomized attempts (fresh instances per chunk)."""
+) -> tuple[int, int, list[str]]:
+    """NaN rollouts among `total` randomized attempts (fresh instances per chunk).
+
+    Returns:
+      (NaN count, rollouts run, one "food/background/action (chunk c, row r)"
+      label per NaN rollout, so that a failing case can be re-run alone).
+    """
     library = sim.make_library(foods_config.FOODS)
     table = sim.food_table(library)
     scn = sim.make_scene(sim.SceneSpec(mode=mode, iterations=iterations))
     params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
     runner = outcomes.make_runner(skewer.make_attempt(scn, params))
-    nan, done = 0, 0
+    nan, done, cases = 0, 0, []
     for c in range(-(-total // batch)):
         key = jax.random.fold_in(jax.random.key(seed + 1000), c)
         rng = np.random.default_rng([seed, c])
         food = rng.integers(0, len(table.names), batch)
-        inst = sim.sample_instances(key, table, food, rng.integers(0, 3, batch))
+        background = rng.integers(0, 3, batch)
+        inst = sim.sample_instances(key, table, food, background)
         act = jnp.asarray(rng.integers(0, 6, batch), jnp.int32)
         keys = jax.random.split(jax.random.fold_in(key, 1), batch)
         out = runner(keys, inst, act)
-        nan += int((~np.asarray(out.valid)).sum())
+        bad = np.flatnonzero(~np.asarray(out.valid))
+        cases += [
+            f"{table.names[food[r]]}/{scene_lib.BACKGROUNDS[background[r]]}/"
+            f"{ACTION_NAMES[int(act[r])]} (chunk {c}, row {r})"
+            for r in bad
+        ]
+        nan += bad.size
         done += batch
-    return nan, done
+        print(f"NaN check: {nan} NaN in {done} rollouts", flush=True)
+    return nan, done, cases
 
 
 def bench_table(instances: int, chunk: int) -> dict:
@@ -159,7 +173,7 @@ def main() -> None:
         "| mode | batch | iters | compile s | run s | rollouts/s | steps/s | NaN |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for mode in args.modes.split(","):
+    for mode in filter(None, args.modes.split(",")):  # --modes "" skips timing
         for batch in (int(b) for b in args.batch.split(",")):
             for sh in args.shapes.split(","):
                 shape = -1 if sh == "mixed" else int(sh)
@@ -186,7 +200,7 @@ def main() -> None:
         print(lines[-1])
     if args.nan_rollouts:
         batch = int(args.batch.split(",")[0])
-        nan, done = nan_check(
+        nan, done, cases = nan_check(
             args.nan_rollouts, batch, "fork", args.iterations, args.seed
         )
         lines += [
@@ -194,6 +208,7 @@ def main() -> None:
             f"NaN check: {nan} NaN in {done} randomized rollouts (fork mode, "
             f"batch {batch}, {args.iterations} iterations)",
         ]
+        lines += [f"- NaN: {case}" for case in cases]
         print(lines[-1])
     atomic_write_text(args.out, "\n".join(lines) + "\n")
     print(f"wrote {args.out}")
