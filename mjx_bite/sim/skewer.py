@@ -9,6 +9,13 @@ inside the function.
 Success comes out of the dynamics only: at the end of the episode the item's
 centre must be at least SUCCESS_LIFT above where it started and still carry
 embedded tines.
+
+An item that ends up more than LOST_DISTANCE from the fork's tips (squeezed out
+sideways by the cutting force, say) is off the fork for good: from then on it
+is held still where it was lost while the fork goes on with its trajectory.
+That cannot change an outcome (such an item fails), and it keeps an ejected
+item from flying into contacts the solver cannot resolve, where it would turn
+the rollout into NaN.
 """
 
 from __future__ import annotations
@@ -26,12 +33,13 @@ from mjx_bite.sim.randomize import Instances
 
 # Bump whenever the tine model, the rollout or the instance sampling changes
 # what an attempt returns: it is part of every outcome-table cache key.
-MODEL_REVISION = 2
+MODEL_REVISION = 3
 NUM_HAPTIC = 64  # samples of the haptic trace
 EPISODE_TIME = 1.15  # s
 SUCCESS_LIFT = 0.5 * actions.LIFT  # m the item's centre must rise
 INACTIVE_SIZE = 1e-4  # m, size of the food geoms of the other shape classes
 ADVANCE_SPEED = 2e-3  # m/s, scale of the "tines advancing into the food" switch
+LOST_DISTANCE = 0.1  # m between item centre and tips: the item is off the fork
 
 
 class SimParams(NamedTuple):
@@ -73,6 +81,8 @@ class _Carry(NamedTuple):
     depth: jax.Array
     slip: jax.Array
     nan: jax.Array  # [] bool
+    lost: jax.Array  # [] bool, the item left the fork for good
+    food_hold: jax.Array  # [7] item pose where it was lost (tracks it until then)
     t: jax.Array  # [] s
 
 
@@ -203,7 +213,7 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
     inner = steps_per_sample(dt, params.episode_time)
     arm_mode = scn.spec.mode == "arm"
     ten = jnp.asarray(scn.tendons)
-    fq = scn.food_qadr
+    fq, fv = scn.food_qadr, scn.food_dadr
     row = scn.efc_tendon
     moment = jnp.array([1.0, 1.0, 1.0] + [2.0 * tines.ROT_LEVER] * 3)
 
@@ -264,11 +274,16 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
             else:
                 d = d.replace(mocap_pos=d.mocap_pos.at[scn.mocap].set(pos))
             d = _mjx(mjx.step, m_t, d)
+            d = d.replace(
+                qpos=jnp.where(c.lost, d.qpos.at[fq : fq + 7].set(c.food_hold), d.qpos),
+                qvel=jnp.where(c.lost, d.qvel.at[fv : fv + 6].set(0.0), d.qvel),
+            )
             total = jnp.sum(lengths)
             lat_rate = jnp.where(total > 0.0, jnp.sqrt(vel[1] ** 2 + vel[2] ** 2), 0.0)
             food = d.qpos[fq : fq + 3]
             moved = jnp.linalg.norm(food[:2] - inst.xy)
             bad = jnp.any(jnp.isnan(d.qpos)) | jnp.any(jnp.isnan(d.qvel))
+            gap = jnp.linalg.norm(food - d.xpos[scn.fork_body])
             new = _Carry(
                 data=d,
                 q_ref=q_ref,
@@ -277,6 +292,8 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
                 depth=jnp.maximum(c.depth, jnp.max(lengths)),
                 slip=jnp.where(c.t < insert_end, jnp.maximum(c.slip, moved), c.slip),
                 nan=c.nan | bad,
+                lost=c.lost | (gap > LOST_DISTANCE),
+                food_hold=d.qpos[fq : fq + 7],
                 t=c.t + dt,
             )
             return new, force * moment
@@ -287,13 +304,16 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
             return c, (jnp.mean(wrench, axis=0), pose)
 
         zero = jnp.zeros(())
-        carry = _Carry(d, q0, zero, zero, zero, zero, jnp.zeros((), bool), zero)
+        no = jnp.zeros((), bool)
+        hold = d.qpos[fq : fq + 7]
+        carry = _Carry(d, q0, zero, zero, zero, zero, no, no, hold, zero)
         carry, (haptic, poses) = jax.lax.scan(sample, carry, None, length=NUM_HAPTIC)
         d = carry.data
         lengths, _ = _embedded(scn, inst, d)
         rise = d.qpos[fq + 2] - z0
         valid = ~carry.nan
-        success = valid & (rise > SUCCESS_LIFT) & (jnp.sum(lengths) > 0.0)
+        on_fork = ~carry.lost & (jnp.sum(lengths) > 0.0)
+        success = valid & on_fork & (rise > SUCCESS_LIFT)
         clean = lambda x: jnp.where(valid, x, 0.0)  # noqa: E731
         outcome = Outcome(
             success=success,

@@ -78,3 +78,32 @@ def test_softer_never_succeeds_more_at_vs(ladders):
 def test_heavier_never_succeeds_more_at_vs(ladders):
     s = ladders.success[len(LADDER) :]  # decreasing density
     assert np.all(np.diff(s.astype(int)) >= 0), s
+
+
+def test_ejected_item_stops_the_rollout_instead_of_nan(fork_runner, table, fork_scene):
+    """A thin, very hard carrot against the wall at roll 0 is squeezed out sideways.
+
+    Without the LOST_DISTANCE freeze some of these rollouts fly the item into
+    contacts the solver cannot resolve and end in NaN.
+    """
+    inst = instances_for(table, ["carrot"] * BATCH, [1] * BATCH, seed=11)
+    inst = inst._replace(
+        tine=inst.tine._replace(pen_pressure=jnp.full((BATCH,), 2e7, jnp.float32))
+    )
+    act = jnp.asarray(np.arange(BATCH) % 3 * 2, jnp.int32)  # VS0, TV0, TA0
+    keys = jax.random.split(jax.random.key(12), BATCH)
+    out, trace = jax.device_get(fork_runner(keys, inst, act))
+    assert np.all(out.valid), "NaN after the item left the fork"
+    fq, kq = fork_scene.food_qadr, fork_scene.fork_qadr
+    gap = np.linalg.norm(
+        trace.qpos[:, -1, fq : fq + 3] - trace.qpos[:, -1, kq : kq + 3], axis=-1
+    )
+    lost = gap > skewer.LOST_DISTANCE
+    assert lost.any(), gap  # the case really ejects items
+    assert not np.any(out.success[lost])
+    # held still from the moment it was lost, while the fork goes on lifting
+    for b in np.flatnonzero(lost):
+        food = trace.qpos[b, -2:, fq : fq + 7]
+        np.testing.assert_array_equal(food[0], food[1])
+    err = np.linalg.norm(trace.qpos[:, :, kq : kq + 3] - trace.target, axis=-1)
+    assert err.max() < 0.004, err.max()
