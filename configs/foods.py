@@ -16,10 +16,16 @@ cell, 13 at population 8 with 2 instances, search means), written here by
 scripts/apply_fit.py. Each fit was kept only where it lowered the
 per-background MAE against the real table on independent instances (the default
 8-instance table): it did for 15 of 17 foods (e.g. carrot 0.43 -> 0.15, spinach
-0.60 -> 0.20). celery, honeydew, banana_unripe and banana_ripe keep their
-hand-set values: physically sensible starting points (cutting pressures of
-1-6 MPa for firm items, 0.15-0.8 MPa for soft ones; wet-surface plate friction
-0.3-0.6; shaft shear set from the model's own VS holding threshold), not fits.
+0.60 -> 0.20). banana_ripe comes from a CPU run fitted to the paper's robot
+figures alone (`--foods banana_unripe,banana_ripe`, 20 generations at
+population 8 with 8 instances): on 64 independent plate attempts per action
+its VS/TV/TA success went from 0.02/0.00/0.31 (hand-set) to 0.00/0.16/0.84
+(paper 0/0/0.83). The same run made banana_unripe worse (TV 0.14 -> 0.06
+against 0.27), so it was not kept. celery, honeydew and banana_unripe keep
+their hand-set values: physically sensible starting points (cutting pressures
+of 1-6 MPa for firm items, 0.15-0.8 MPa for soft ones; wet-surface plate
+friction 0.3-0.6; shaft shear set from the model's own VS holding threshold),
+not fits.
 The GPU run (population 16, 8 instances per cell) is still to come.
 scripts/calibrate.py fits them; scripts/apply_fit.py writes a fit in here.
 """
@@ -230,12 +236,12 @@ FOODS = {
         shape="ellipsoid",
         half_size=(0.016, 0.015, 0.008),
         density=940.0,
-        friction=0.6,
-        pen_pressure=1.50e05,
-        shaft_shear=190.0,
-        bearing=1.50e04,
-        support=2.5,
-        damage_len=0.004,
+        friction=1.13,
+        pen_pressure=6.138e04,
+        shaft_shear=177.3,
+        bearing=3.021e04,
+        support=1.602,
+        damage_len=0.007414,
     ),
 }
 
