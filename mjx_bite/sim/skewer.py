@@ -82,7 +82,6 @@ class _Carry(NamedTuple):
     slip: jax.Array
     nan: jax.Array  # [] bool
     lost: jax.Array  # [] bool, the item left the fork for good
-    food_hold: jax.Array  # [7] item pose where it was lost (tracks it until then)
     t: jax.Array  # [] s
 
 
@@ -273,9 +272,10 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
                 d = d.replace(ctrl=jnp.concatenate([q_ref, dq / dt]))
             else:
                 d = d.replace(mocap_pos=d.mocap_pos.at[scn.mocap].set(pos))
+            held = d.qpos[fq : fq + 7]  # where a lost item stays
             d = _mjx(mjx.step, m_t, d)
             d = d.replace(
-                qpos=jnp.where(c.lost, d.qpos.at[fq : fq + 7].set(c.food_hold), d.qpos),
+                qpos=jnp.where(c.lost, d.qpos.at[fq : fq + 7].set(held), d.qpos),
                 qvel=jnp.where(c.lost, d.qvel.at[fv : fv + 6].set(0.0), d.qvel),
             )
             total = jnp.sum(lengths)
@@ -293,7 +293,6 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
                 slip=jnp.where(c.t < insert_end, jnp.maximum(c.slip, moved), c.slip),
                 nan=c.nan | bad,
                 lost=c.lost | (gap > LOST_DISTANCE),
-                food_hold=d.qpos[fq : fq + 7],
                 t=c.t + dt,
             )
             return new, force * moment
@@ -305,8 +304,7 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
 
         zero = jnp.zeros(())
         no = jnp.zeros((), bool)
-        hold = d.qpos[fq : fq + 7]
-        carry = _Carry(d, q0, zero, zero, zero, zero, no, no, hold, zero)
+        carry = _Carry(d, q0, zero, zero, zero, zero, no, no, zero)
         carry, (haptic, poses) = jax.lax.scan(sample, carry, None, length=NUM_HAPTIC)
         d = carry.data
         lengths, _ = _embedded(scn, inst, d)
