@@ -110,7 +110,7 @@ def table_params(
     defined = valid.any(axis=2)  # [N, K] at least one valid rollout
     rate = np.where(defined, (success & valid).sum(2) / np.maximum(valid.sum(2), 1), 0)
     phase_end, pool, pool_size = schedule
-    pool, pool_size = _drop_undefined(pool, pool_size, defined.all(axis=1))
+    pool, pool_size = _drop_undefined(pool, pool_size, usable_instances(valid))
     shown = np.unique(np.concatenate([p[:n] for p, n in zip(pool, pool_size)]))
     linear = best_linear_loss(features, 1.0 - rate, shown)
     return TableParams(
@@ -123,6 +123,15 @@ def table_params(
         jnp.asarray(pool_size),
         jnp.asarray(linear, jnp.float32),
     )
+
+
+def usable_instances(valid: np.ndarray) -> np.ndarray:
+    """[N] bool: every action of the instance has a valid rollout ([N, K, S] in).
+
+    The others have no defined expected loss for some action: they are shown
+    to no learner and log nothing.
+    """
+    return np.asarray(valid).any(axis=2).all(axis=1)
 
 
 def _drop_undefined(

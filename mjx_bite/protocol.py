@@ -25,7 +25,13 @@ import numpy as np
 
 from mjx_bite import bandits
 from mjx_bite.bandits.base import Hyper, Prior
-from mjx_bite.env import TableParams, make_schedule, make_table_env, table_params
+from mjx_bite.env import (
+    TableParams,
+    make_schedule,
+    make_table_env,
+    table_params,
+    usable_instances,
+)
 from mjx_bite.sweep import Grid, run_grid
 
 TA_ACTIONS = (4, 5)  # TA0, TA90
@@ -126,8 +132,7 @@ def warm_start_prior(
         raise ValueError(
             f"seen must be [N={params.features.shape[0]}] bool with some True"
         )
-    # instances with an action whose every rollout was NaN log nothing
-    usable = seen & np.asarray(params.valid).any(axis=2).all(axis=1)
+    usable = seen & usable_instances(params.valid)
     inst = np.repeat(np.flatnonzero(usable), int(rows_per_instance)).astype(np.int32)
     num_arms = params.success.shape[1]
 
