@@ -208,8 +208,8 @@ def main() -> None:
             f"NaN check: {nan} NaN in {done} randomized rollouts (fork mode, "
             f"batch {batch}, {args.iterations} iterations)",
         ]
-        lines += [f"- NaN: {case}" for case in cases]
         print(lines[-1])
+        lines += [f"- NaN: {case}" for case in cases]
     atomic_write_text(args.out, "\n".join(lines) + "\n")
     print(f"wrote {args.out}")
 
