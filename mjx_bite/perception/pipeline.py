@@ -94,6 +94,7 @@ def render_crops(spec, table, cache: pathlib.Path | None, progress) -> tuple:
     key = content_hash(
         {
             "kind": "renders",
+            "revision": render.RENDER_REVISION,
             "params": spec.render,
             "seed": spec.seed,
             "instances": inst,

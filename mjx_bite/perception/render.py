@@ -35,6 +35,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_bite.perception.appearance import Appearance
+from mjx_bite.sim.randomize import rim_direction
 from mjx_bite.sim.rotations import rot_z
 
 _SCENE_XML = """
@@ -51,6 +52,9 @@ _SCENE_XML = """
 </mujoco>
 """
 PLATE, RIM, LEAF, FOOD0 = 0, 1, 2, 3  # geom ids; food geom of shape s is FOOD0 + s
+# Bump whenever a change to this module changes the crops it renders: it is
+# part of the render cache key.
+RENDER_REVISION = 2
 NUM_GEOMS = 6
 WALL, LETTUCE = 1, 2  # BACKGROUNDS indices
 RIM_RADIUS = 0.008
@@ -113,7 +117,7 @@ def _frame_z_along(axis: jax.Array) -> jax.Array:
 
 def _geom_layout(key: jax.Array, inst: Instances) -> tuple:
     """Sizes [6, 3], positions [6, 3], rotations [6, 3, 3], alpha [6] per geom."""
-    k_dir, k_gap, k_leaf, k_leaf_yaw = jax.random.split(key, 4)
+    k_gap, k_leaf, k_leaf_yaw = jax.random.split(key, 3)
     hs = inst.half_size
     on_leaf = inst.background == LETTUCE
     lift = jnp.where(on_leaf, 2.0 * LEAF_SIZE[2], 0.0)
@@ -128,11 +132,8 @@ def _geom_layout(key: jax.Array, inst: Instances) -> tuple:
     food_pos = centre + jnp.stack([0.0, 0.0, hs[2] + lift])
 
     # Rim: a straight capsule beside the item, on the side away from the plate
-    # centre (random side for an item at the centre), just clear of its extent.
-    norm = jnp.linalg.norm(inst.xy)
-    rand_angle = jax.random.uniform(k_dir, (), jnp.float32, 0.0, 2.0 * jnp.pi)
-    rand_dir = jnp.stack([jnp.cos(rand_angle), jnp.sin(rand_angle)])
-    out_dir = jnp.where(norm > 1e-3, inst.xy / jnp.maximum(norm, 1e-3), rand_dir)
+    # centre (the side the physics puts it on), just clear of its extent.
+    out_dir = rim_direction(inst.xy)
     cos_t = jnp.abs(out_dir @ major[:2])
     sin_t = jnp.sqrt(jnp.maximum(1.0 - cos_t * cos_t, 0.0))
     extent = hs[0] * cos_t + hs[1] * sin_t

@@ -63,7 +63,6 @@ class Plan(NamedTuple):
     start: jax.Array  # [3] tips' centre at t = 0
     end: jax.Array  # [3] tips' centre at the end of the insertion
     insert_time: jax.Array  # [] s
-    push_dir: jax.Array  # [3] horizontal unit direction the tilt pushes the item
 
 
 def sample_noise(key: jax.Array, scale: NoiseScale = NoiseScale()) -> ExecNoise:
@@ -127,14 +126,12 @@ def plan(
     direction = jnp.where(along_tines, axis, jnp.array([0.0, 0.0, -1.0]))
     dist = (depth + CLEARANCE) / jnp.maximum(-direction[2], 0.2)
     start = end - direction * dist
-    push = jnp.stack([jnp.cos(heading), jnp.sin(heading), jnp.zeros_like(heading)])
     return Plan(
         rot=rot,
         quat=fork_quat(heading, tilt),
         start=start,
         end=end,
         insert_time=dist / INSERT_SPEED,
-        push_dir=push,
     )
 
 

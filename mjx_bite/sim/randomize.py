@@ -64,6 +64,17 @@ def _sample_one(key, food, background, table):
     )
 
 
+def rim_direction(xy: jax.Array) -> jax.Array:
+    """Horizontal unit vector [2] from the plate's centre through the item at xy [2].
+
+    An item within 1 mm of the centre has the rim on its +x side.
+    """
+    norm = jnp.linalg.norm(xy)
+    return jnp.where(
+        norm > 1e-3, xy / jnp.maximum(norm, 1e-3), jnp.array([1.0, 0.0], xy.dtype)
+    )
+
+
 def sample_instances(
     key: jax.Array,
     table: foods_lib.FoodTable,

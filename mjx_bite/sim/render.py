@@ -3,8 +3,8 @@
 MuJoCo's OpenGL renderer needs EGL or OSMesa, which headless CI machines
 often lack, so pictures are drawn from the recorded poses instead: a side
 view in the vertical plane of the fork's tilt (horizontal axis = the
-direction the tilted tines push), with the plate, the rim, the item's
-primitive and the fork.
+direction the tilted tines push), with the plate, the rim where it crosses
+that plane, the item's primitive and the fork.
 """
 
 from __future__ import annotations
@@ -92,10 +92,15 @@ def draw(ax, mj_model: mujoco.MjModel, trace, index: int, title: str = "") -> No
         return np.stack([rel @ push, rel[:, 2]], -1) * 1000.0  # mm
 
     ax.axhline(0.0, color="#999999", lw=2)
+    # the rim plane where it crosses the view plane (not drawn when the rim
+    # runs nearly parallel to the view)
     wall = m.geom("wall").id
-    wall_x = project(d.geom_xpos[wall])[0, 0]
-    if abs(wall_x) < 60:
-        ax.plot([wall_x, wall_x], [0, 25], color="#8888aa", lw=3)
+    normal = d.geom_xmat[wall].reshape(3, 3)[:, 2]
+    facing = push @ normal
+    if abs(facing) > 0.2:
+        wall_x = 1000.0 * ((d.geom_xpos[wall] - origin) @ normal) / facing
+        if abs(wall_x) < 60:
+            ax.plot([wall_x, wall_x], [0, 25], color="#8888aa", lw=3)
     for g in range(m.ngeom):
         if m.geom_bodyid[g] != food or m.geom_size[g, 0] < 1e-3:
             continue

@@ -27,13 +27,13 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from mjx_bite.sim import actions, arm, tines
+from mjx_bite.sim import actions, arm, randomize, tines
 from mjx_bite.sim import scene as scene_lib
 from mjx_bite.sim.randomize import Instances
 
 # Bump whenever the tine model, the rollout or the instance sampling changes
 # what an attempt returns: it is part of every outcome-table cache key.
-MODEL_REVISION = 3
+MODEL_REVISION = 4
 NUM_HAPTIC = 64  # samples of the haptic trace
 EPISODE_TIME = 1.15  # s
 SUCCESS_LIFT = 0.5 * actions.LIFT  # m the item's centre must rise
@@ -137,18 +137,22 @@ def instance_model(scn: scene_lib.Scene, bgs: dict, inst: Instances, p: actions.
     geom_friction = geom_friction.at[f, 0].set(fric)
     geom_solref = geom_solref.at[f].set(solref)
     geom_solimp = geom_solimp.at[f, :3].set(solimp)
-    # the rim: a vertical plane on the side the tilted tines push towards
+    # the rim: a vertical plane on the side of the item away from the plate's
+    # centre, where a real plate's rim is (and where the camera image shows it).
+    # It belongs to the instance, not to the action: whether a tilted fork
+    # pushes the item towards the rim, along it or away from it depends on the
+    # heading the action takes relative to the item.
+    out = randomize.rim_direction(inst.xy)
     cy, sy = jnp.cos(inst.yaw), jnp.sin(inst.yaw)
-    u = p.push_dir
-    u_local = jnp.stack([cy * u[0] + sy * u[1], -sy * u[0] + cy * u[1]])
-    reach = _extent(shape, half, u_local) + inst.wall_gap
+    out_local = jnp.stack([cy * out[0] + sy * out[1], -sy * out[0] + cy * out[1]])
+    reach = _extent(shape, half, out_local) + inst.wall_gap
     has_wall = jnp.asarray(bgs["wall"])[inst.background]
-    wall_pos = jnp.concatenate([inst.xy + reach * u[:2], jnp.array([0.03])])
+    wall_pos = jnp.concatenate([inst.xy + reach * out, jnp.array([0.03])])
     # without a rim the (infinite) plane waits far behind, still facing the item
-    far = jnp.concatenate([inst.xy + scene_lib.PARK * u[:2], jnp.array([0.03])])
+    far = jnp.concatenate([inst.xy + scene_lib.PARK * out, jnp.array([0.03])])
     wall_pos = jnp.where(has_wall, wall_pos, far)
-    h = math.sqrt(0.5)  # quaternion turning the plane's normal (+z) to -u
-    wall_quat = jnp.stack([jnp.asarray(h), h * u[1], -h * u[0], jnp.asarray(0.0)])
+    h = math.sqrt(0.5)  # quaternion turning the plane's normal (+z) to -out
+    wall_quat = jnp.stack([jnp.asarray(h), h * out[1], -h * out[0], jnp.asarray(0.0)])
     mass, inertia = _mass_inertia(shape, half, inst.density)
     b = scn.food_body
     invw = m.body_invweight0.at[b].set(

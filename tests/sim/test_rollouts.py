@@ -87,8 +87,11 @@ def test_ejected_item_stops_the_rollout_instead_of_nan(fork_runner, table, fork_
     contacts the solver cannot resolve and end in NaN.
     """
     inst = instances_for(table, ["carrot"] * BATCH, [1] * BATCH, seed=11)
+    # the rim (away from the plate's centre) on the side roll 0 pushes towards
+    along = jnp.stack([jnp.cos(inst.yaw), jnp.sin(inst.yaw)], axis=-1)
     inst = inst._replace(
-        tine=inst.tine._replace(pen_pressure=jnp.full((BATCH,), 2e7, jnp.float32))
+        xy=0.01 * along,
+        tine=inst.tine._replace(pen_pressure=jnp.full((BATCH,), 2e7, jnp.float32)),
     )
     act = jnp.asarray(np.arange(BATCH) % 3 * 2, jnp.int32)  # VS0, TV0, TA0
     keys = jax.random.split(jax.random.key(12), BATCH)
