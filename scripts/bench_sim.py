@@ -15,6 +15,7 @@ GPU:  PYTHONPATH=. python scripts/bench_sim.py --modes fork,arm \
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import pathlib
 import sys
@@ -87,21 +88,52 @@ def bench_one(
 
 
 def nan_check(
-    total: int, batch: int, mode: str, iterations: int, seed: int
+    total: int,
+    batch: int,
+    mode: str,
+    iterations: int,
+    seed: int,
+    progress: pathlib.Path | None = None,
 ) -> tuple[int, int, list[str]]:
     """NaN rollouts among `total` randomized attempts (fresh instances per chunk).
+
+    With `progress`, every finished chunk's NaN labels are saved there (json,
+    atomic) under a key of everything that determines them (library, model
+    revision, mode, iterations, seed, batch), so an interrupted check resumes
+    at the first unfinished chunk.
 
     Returns:
       (NaN count, rollouts run, one "food/background/action (chunk c, row r)"
       label per NaN rollout, so that a failing case can be re-run alone).
     """
+    from mjx_bite.io import atomic_write_text, content_hash
+
     library = sim.make_library(foods_config.FOODS)
     table = sim.food_table(library)
+    run_key = content_hash(
+        {
+            "library": {k: v._asdict() for k, v in library.items()},
+            "revision": skewer.MODEL_REVISION,
+            "mode": mode,
+            "iterations": iterations,
+            "seed": seed,
+            "batch": batch,
+        }
+    )
+    saved = {}
+    if progress is not None and progress.exists():
+        state = json.loads(progress.read_text())
+        saved = state["chunks"] if state.get("key") == run_key else {}
     scn = sim.make_scene(sim.SceneSpec(mode=mode, iterations=iterations))
     params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
     runner = outcomes.make_runner(skewer.make_attempt(scn, params))
     nan, done, cases = 0, 0, []
     for c in range(-(-total // batch)):
+        if str(c) in saved:  # finished in an earlier, interrupted run
+            cases += saved[str(c)]
+            nan += len(saved[str(c)])
+            done += batch
+            continue
         key = jax.random.fold_in(jax.random.key(seed + 1000), c)
         rng = np.random.default_rng([seed, c])
         food = rng.integers(0, len(table.names), batch)
@@ -111,13 +143,18 @@ def nan_check(
         keys = jax.random.split(jax.random.fold_in(key, 1), batch)
         out = runner(keys, inst, act)
         bad = np.flatnonzero(~np.asarray(out.valid))
-        cases += [
+        labels = [
             f"{table.names[food[r]]}/{scene_lib.BACKGROUNDS[background[r]]}/"
             f"{ACTION_NAMES[int(act[r])]} (chunk {c}, row {r})"
             for r in bad
         ]
+        cases += labels
         nan += bad.size
         done += batch
+        if progress is not None:
+            saved[str(c)] = labels
+            state = {"key": run_key, "chunks": saved}
+            atomic_write_text(progress, json.dumps(state, indent=1) + "\n")
         print(f"NaN check: {nan} NaN in {done} rollouts", flush=True)
     return nan, done, cases
 
@@ -160,7 +197,8 @@ def main() -> None:
         "--nan-rollouts",
         type=int,
         default=0,
-        help="also count NaN in this many randomized rollouts (fork mode)",
+        help="also count NaN in this many randomized rollouts (fork mode); "
+        "finished chunks are kept in OUT.nan_progress.json and a rerun resumes",
     )
     ap.add_argument("--out", default="bench_sim.md")
     args = ap.parse_args()
@@ -201,7 +239,12 @@ def main() -> None:
     if args.nan_rollouts:
         batch = int(args.batch.split(",")[0])
         nan, done, cases = nan_check(
-            args.nan_rollouts, batch, "fork", args.iterations, args.seed
+            args.nan_rollouts,
+            batch,
+            "fork",
+            args.iterations,
+            args.seed,
+            progress=pathlib.Path(f"{args.out}.nan_progress.json"),
         )
         lines += [
             "",
