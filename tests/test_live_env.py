@@ -95,9 +95,12 @@ def test_fresh_noise_matches_within_sampling_error(world, runs):
     p = mean.ravel()[cell]
     n = p.size
     counts = np.bincount(cell.ravel(), minlength=mean.size)
+    # the variance from smoothed cell rates: with SEEDS = 2 rollouts a cell often
+    # reads 0 or 1, and its plug-in variance 0 would claim no sampling error
+    smooth = (mean.ravel() * SEEDS + 0.5) / (SEEDS + 1.0)
     var = (
-        np.sum(p * (1 - p))
-        + np.sum(counts**2 * mean.ravel() * (1 - mean.ravel())) / SEEDS
+        np.sum(smooth[cell] * (1 - smooth[cell]))
+        + np.sum(counts**2 * smooth * (1 - smooth)) / SEEDS
     ) / n**2
     diff = float(fresh.losses.mean() - p.mean())
     assert abs(diff) <= 4 * np.sqrt(var) + 1e-6, (diff, np.sqrt(var))
