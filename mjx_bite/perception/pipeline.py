@@ -145,6 +145,7 @@ def train_width(
     key = content_hash(
         {
             "kind": "spanet",
+            "revision": train.TRAIN_REVISION,
             "renders": render_key,
             "dim": dim,
             "train": spec.train,

@@ -27,6 +27,10 @@ import optax
 
 from mjx_bite.perception import spanet
 
+# Bump whenever a change to this module changes the networks it trains: it is
+# part of the network cache key.
+TRAIN_REVISION = 2
+
 
 class TrainConfig(NamedTuple):
     """Typed training settings (from configs/featurizer.py)."""
@@ -101,9 +105,13 @@ def split_instances(
 
 
 @functools.cache
-def _optimizer(learning_rate: float) -> optax.GradientTransformation:
-    # cached so repeated calls hand jit the same (static) object
-    return optax.adam(learning_rate)
+def _optimizer(learning_rate: float, total_steps: int) -> optax.GradientTransformation:
+    # cached so repeated calls hand jit the same (static) object. The step size
+    # decays to zero over the run (cosine): with a few hundred crops and 0/1
+    # targets a constant rate keeps the last epochs hopping around the minimum,
+    # and where training stops would then decide the held-out error.
+    schedule = optax.cosine_decay_schedule(learning_rate, max(total_steps, 1))
+    return optax.adam(schedule)
 
 
 def _loss(params, static, rgbd, targets: Targets, weights: tuple[float, float]):
@@ -201,9 +209,9 @@ def train_spanet(
     flat = rgbd.reshape(-1, rgbd.shape[-1])
     net = spanet.with_input_stats(net, flat.mean(0), flat.std(0))
     params, static = eqx.partition(net, eqx.is_inexact_array)
-    optimizer = _optimizer(cfg.learning_rate)
-    opt_state = optimizer.init(params)
     batch_size = min(cfg.batch_size, num)
+    optimizer = _optimizer(cfg.learning_rate, cfg.epochs * (num // batch_size))
+    opt_state = optimizer.init(params)
     data = jnp.asarray(rgbd)
     tgt = Targets(
         jnp.asarray(targets.success, jnp.float32),

@@ -5,9 +5,10 @@ them: the food body carries one geom per shape class (the inactive ones are
 shrunk to a point at the body centre, where they touch nothing), the plate is
 a plane (MJX-JAX has no ellipsoid-box collision), the plate rim of the `wall`
 background is a vertical plane beside the item on the side away from the
-plate's centre, placed per rollout (parked far away otherwise), and the `lettuce` background is a compliant, slippery
-support: softer contact and lower friction on the same plane. All of these
-are per-rollout Model fields, so no background or food needs a recompile.
+plate's centre, placed per rollout (parked far away otherwise), and the
+`lettuce` background is a compliant, slippery support: softer contact and
+lower friction on the same plane. All of these are per-rollout Model fields,
+so no background or food needs a recompile.
 
 Fork modes (structural, one compiled program each): ``"fork"`` is a dynamic
 fork welded to a scripted mocap target (fast); ``"arm"`` is the JACO-like
