@@ -26,7 +26,11 @@ their hand-set values: physically sensible starting points (cutting pressures
 of 1-6 MPa for firm items, 0.15-0.8 MPa for soft ones; wet-surface plate
 friction 0.3-0.6; shaft shear set from the model's own VS holding threshold),
 not fits.
-The GPU run (population 16, 8 instances per cell) is still to come.
+The GPU run (population 16, 8 instances per cell) is still to come. All fits
+predate model revision 4, which moved the `wall` background's rim to the
+item's side away from the plate's centre (before, it stood wherever the
+tilt pushed); on the default table that lowered simulated TA at the wall from
+0.74 to 0.55 (robot: 0.38) and the per-background MAE from 0.262 to 0.252.
 scripts/calibrate.py fits them; scripts/apply_fit.py writes a fit in here.
 """
 
