@@ -26,8 +26,12 @@ their hand-set values: physically sensible starting points (cutting pressures
 of 1-6 MPa for firm items, 0.15-0.8 MPa for soft ones; wet-surface plate
 friction 0.3-0.6; shaft shear set from the model's own VS holding threshold),
 not fits.
-The GPU run (population 16, 8 instances per cell) is still to come. All fits
-predate model revision 4, which moved the `wall` background's rim to the
+banana (the real-data food) was refitted after revision 4 on CPU (`--foods
+banana`, 17 generations at population 8 with 8 instances): on 24 independent
+instances per cell its per-background MAE went from 0.256 to 0.161 (TA isolated
+/ lettuce / wall 0.00 / 0.00 / 0.29 -> 0.25 / 0.29 / 0.54; robot 0.2 / 0.6 / 0.9).
+The GPU run (population 16, 8 instances per cell) is still to come. The other
+fits predate model revision 4, which moved the `wall` background's rim to the
 item's side away from the plate's centre (before, it stood wherever the
 tilt pushed); on the default table that lowered simulated TA at the wall from
 0.74 to 0.55 (robot: 0.38) and the per-background MAE from 0.262 to 0.252.
@@ -52,12 +56,12 @@ FOODS = {
         shape="ellipsoid",
         half_size=(0.016, 0.015, 0.008),
         density=950.0,
-        friction=0.4087,
-        pen_pressure=1.402e05,
-        shaft_shear=107.7,
-        bearing=5.435e04,
-        support=0.6205,
-        damage_len=0.003912,
+        friction=0.1712,
+        pen_pressure=5.361e04,
+        shaft_shear=153.9,
+        bearing=3.309e04,
+        support=0.9326,
+        damage_len=0.005391,
     ),
     "bell_pepper": dict(
         shape="box",
