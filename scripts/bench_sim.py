@@ -34,6 +34,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from configs import foods as foods_config  # noqa: E402
 from mjx_bite import outcomes, sim  # noqa: E402
+from mjx_bite.io import atomic_write_text, content_hash  # noqa: E402
 from mjx_bite.sim import scene as scene_lib  # noqa: E402
 from mjx_bite.sim import skewer  # noqa: E402
 from mjx_bite.sim.actions import ACTION_NAMES  # noqa: E402
@@ -98,24 +99,23 @@ def nan_check(
     """NaN rollouts among `total` randomized attempts (fresh instances per chunk).
 
     With `progress`, every finished chunk's NaN labels are saved there (json,
-    atomic) under a key of everything that determines them (library, model
-    revision, mode, iterations, seed, batch), so an interrupted check resumes
+    atomic) under a key of everything that determines them (library, scene,
+    model revision, seed, batch), so an interrupted check resumes
     at the first unfinished chunk.
 
     Returns:
       (NaN count, rollouts run, one "food/background/action (chunk c, row r)"
       label per NaN rollout, so that a failing case can be re-run alone).
     """
-    from mjx_bite.io import atomic_write_text, content_hash
-
     library = sim.make_library(foods_config.FOODS)
     table = sim.food_table(library)
+    spec = sim.SceneSpec(mode=mode, iterations=iterations)
+    # keyed like the outcome-table cache: library, scene and code revision
     run_key = content_hash(
         {
-            "library": {k: v._asdict() for k, v in library.items()},
+            "library": library,
+            "xml": scene_lib.build_xml(spec),
             "revision": skewer.MODEL_REVISION,
-            "mode": mode,
-            "iterations": iterations,
             "seed": seed,
             "batch": batch,
         }
@@ -124,7 +124,7 @@ def nan_check(
     if progress is not None and progress.exists():
         state = json.loads(progress.read_text())
         saved = state["chunks"] if state.get("key") == run_key else {}
-    scn = sim.make_scene(sim.SceneSpec(mode=mode, iterations=iterations))
+    scn = sim.make_scene(spec)
     params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
     runner = outcomes.make_runner(skewer.make_attempt(scn, params))
     nan, done, cases = 0, 0, []
@@ -202,8 +202,6 @@ def main() -> None:
     )
     ap.add_argument("--out", default="bench_sim.md")
     args = ap.parse_args()
-    from mjx_bite.io import atomic_write_text
-
     device = jax.devices()[0].device_kind
     lines = [
         f"# bench_sim on {device} ({jax.device_count()} device(s))",
