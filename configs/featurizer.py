@@ -6,8 +6,14 @@ simulation study). The nested `sim` config is configs/sim.py (loaded by path
 relative to this file), so `--config.sim.num_instances=...` sets the table.
 
 CPU defaults: 32 x 32 crops (64 x 64 works; training cost grows with pixels),
-a small conv trunk (16, 32, 32 channels), 100 epochs of minibatch 32, food-identity
-term weight 2 (train.food_weight; 0 gives the plain SPANet objective).
+a small conv trunk (16, 32, 32 channels), 150 epochs of minibatch 32 at Adam step
+4e-3 decayed to 0 (cosine) with the gradient's global norm clipped at 1, and a
+food-identity term of weight 2 (train.food_weight; 0 gives the plain SPANet
+objective). At the default scale the network underfits rather than overfits. On
+three other split seeds (d = 32 and 128; d = 32 and 1024 for the clip) the
+held-out success MAE was 0.258 / 0.210 / 0.199 after 50 / 100 / 200 epochs at
+step 2e-3, 0.194 after 150 epochs at 4e-3, and 0.192 with the clip, which also
+kept all six runs below the per-food mean (0.215). Weight decay did not help.
 """
 
 import importlib.util
@@ -58,11 +64,12 @@ def get_config(variant: str | None = None) -> config_dict.ConfigDict:
     )
     cfg.train = config_dict.ConfigDict(
         dict(
-            epochs=100,
+            epochs=150,
             batch_size=32,
-            learning_rate=2e-3,
+            learning_rate=4e-3,
             endpoint_weight=1.0,
             food_weight=2.0,
+            clip_norm=1.0,
             channels=(16, 32, 32),
             hidden=256,
         )

@@ -52,6 +52,7 @@ def spec_from_config(config) -> pipeline.FeaturizerSpec:
             learning_rate=float(t.learning_rate),
             endpoint_weight=float(t.endpoint_weight),
             food_weight=float(t.food_weight),
+            clip_norm=float(t.clip_norm),
             channels=tuple(int(c) for c in t.channels),
             hidden=int(t.hidden),
         ),

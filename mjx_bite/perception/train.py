@@ -35,13 +35,14 @@ TRAIN_REVISION = 2
 class TrainConfig(NamedTuple):
     """Typed training settings (from configs/featurizer.py)."""
 
-    epochs: int = 100
+    epochs: int = 150
     batch_size: int = 32
-    learning_rate: float = 2e-3
+    learning_rate: float = 4e-3
     endpoint_weight: float = 1.0
     channels: tuple[int, ...] = (16, 32, 32)
     hidden: int = 256
     food_weight: float = 2.0  # weight of the food-identity term (0: plain SPANet)
+    clip_norm: float = 1.0  # global gradient-norm clip (0: none)
 
 
 class Targets(NamedTuple):
@@ -105,12 +106,16 @@ def split_instances(
 
 
 @functools.cache
-def _optimizer(learning_rate: float, total_steps: int) -> optax.GradientTransformation:
+def _optimizer(
+    learning_rate: float, total_steps: int, clip_norm: float = 0.0
+) -> optax.GradientTransformation:
     # cached so repeated calls hand jit the same (static) object. The step size
     # decays to zero over the run (cosine): with a few hundred crops and 0/1
     # targets a constant rate keeps the last epochs hopping around the minimum,
     # and where training stops would then decide the held-out error.
     schedule = optax.cosine_decay_schedule(learning_rate, max(total_steps, 1))
+    if clip_norm > 0:
+        return optax.chain(optax.clip_by_global_norm(clip_norm), optax.adam(schedule))
     return optax.adam(schedule)
 
 
@@ -210,7 +215,9 @@ def train_spanet(
     net = spanet.with_input_stats(net, flat.mean(0), flat.std(0))
     params, static = eqx.partition(net, eqx.is_inexact_array)
     batch_size = min(cfg.batch_size, num)
-    optimizer = _optimizer(cfg.learning_rate, cfg.epochs * (num // batch_size))
+    optimizer = _optimizer(
+        cfg.learning_rate, cfg.epochs * (num // batch_size), cfg.clip_norm
+    )
     opt_state = optimizer.init(params)
     data = jnp.asarray(rgbd)
     tgt = Targets(
