@@ -154,6 +154,76 @@ def warm_start_prior(
     )
 
 
+BELIEF_COLUMNS = (
+    "food", "action", "prior_success", "true_success", "ucb_width", "prior_rows",
+)  # fmt: skip
+
+
+def prior_beliefs(
+    prior: Prior,
+    params: TableParams,
+    reg: float,
+    food: np.ndarray,
+    food_names: Sequence[str],
+    foods: Sequence[str],
+    allowed: np.ndarray | None = None,
+) -> list[dict]:
+    """What the warm start believes about each phase food before any attempt.
+
+    For every food and action, averaged over the food's allowed instances: the
+    success 1 - theta_a.x the prior's ridge estimate predicts (theta_a =
+    (reg I + xx_a)^-1 xc_a), the true success (mean over valid seeds), the
+    confidence width sqrt(x^T A_a^-1 x) LinUCB multiplies by alpha, and
+    1 / (x^T A_a^-1 x): how many attempts at exactly this context the prior
+    weighs as, the number of contrary outcomes it takes to move the estimate
+    about half-way. Computed in float64.
+
+    Args:
+      prior: the warm start (bias feature included: d' = d + 1).
+      params: the table env's params (features [N, d], success [N, K, S]).
+      reg: ridge lambda of the learners.
+      food: [N] food index of each instance into food_names.
+      food_names: the table's food names.
+      foods: foods to report (e.g. the phases').
+      allowed: [N] bool instances the schedule may show (default all).
+
+    Returns:
+      One dict per (food, action), keys BELIEF_COLUMNS.
+    """
+    xx = np.asarray(prior.xx, np.float64)
+    xc = np.asarray(prior.xc, np.float64)
+    num_arms, width = xc.shape
+    feats = np.asarray(params.features, np.float64)
+    if width == feats.shape[1] + 1:  # the learners' constant-1 bias feature
+        feats = np.concatenate([np.ones((feats.shape[0], 1)), feats], axis=1)
+    gram = xx + float(reg) * np.eye(width)[None]
+    a_inv = np.linalg.inv(gram)  # [K, d', d']
+    theta = np.einsum("kij,kj->ki", a_inv, xc)
+    valid = np.asarray(params.valid, bool)
+    success = np.asarray(params.success, np.float64)
+    hits = np.where(valid, success, 0.0).sum(-1)
+    true = hits / np.maximum(valid.sum(-1), 1)  # [N, K]
+    allowed = np.ones(feats.shape[0], bool) if allowed is None else allowed
+    rows = []
+    for name in dict.fromkeys(foods):
+        sel = (np.asarray(food) == list(food_names).index(name)) & allowed
+        x = feats[sel]
+        quad = np.einsum("ni,kij,nj->nk", x, a_inv, x)  # [n, K] x^T A^-1 x
+        pred = 1.0 - x @ theta.T
+        for a in range(num_arms):
+            rows.append(
+                dict(
+                    food=name,
+                    action=ACTION_LABELS[a],
+                    prior_success=float(pred[:, a].mean()),
+                    true_success=float(true[sel, a].mean()),
+                    ucb_width=float(np.sqrt(quad[:, a]).mean()),
+                    prior_rows=float((1.0 / quad[:, a]).mean()),
+                )
+            )
+    return rows
+
+
 def run_protocol(
     params: TableParams,
     dim: int,

@@ -118,6 +118,49 @@ def test_warm_start_prior_needs_seen_instances(key):
         protocol.warm_start_prior(key, params, np.zeros(12, bool))
 
 
+def test_prior_beliefs_match_a_direct_ridge_fit():
+    from mjx_bite import bandits
+
+    features, success, valid, food = small_table()
+    params = protocol.protocol_params(features, success, valid, food, NAMES)
+    # logged rows on apple (the seen food): every action twice, outcome of seed 0
+    rows_x = np.repeat(features[food == 0], 12, axis=0)
+    rows_a = np.tile(np.arange(6), 2 * int((food == 0).sum()))
+    rows_inst = np.repeat(np.flatnonzero(food == 0), 12)
+    rows_loss = 1.0 - success[rows_inst, rows_a, 0]
+    prop = np.full(rows_a.size, 0.25)  # weight 4 per row
+    prior = bandits.prior_from_data(rows_x, rows_a, rows_loss, prop, num_arms=6)
+    reg = 2.0
+    rows = protocol.prior_beliefs(
+        prior, params, reg, food, NAMES, ["banana_ripe", "apple"]
+    )
+    assert [r["food"] for r in rows] == ["banana_ripe"] * 6 + ["apple"] * 6
+    x1 = np.concatenate([np.ones((12, 1)), features.astype(np.float64)], axis=1)
+    logged = np.concatenate([np.ones((rows_a.size, 1)), rows_x], axis=1)
+    for a in range(6):
+        # weighted ridge as one least-squares problem: rows sqrt(w) x, sqrt(reg) I
+        mine = rows_a == a
+        design = np.concatenate([2.0 * logged[mine], np.sqrt(reg) * np.eye(5)])
+        target = np.concatenate([2.0 * rows_loss[mine], np.zeros(5)])
+        theta = np.linalg.lstsq(design, target, rcond=None)[0]
+        a_inv = np.linalg.inv(design.T @ design)
+        for j, f in ((a, 2), (6 + a, 0)):
+            x = x1[food == f]
+            r = rows[j]
+            assert r["action"] == protocol.ACTION_LABELS[a]
+            pred = (1 - x @ theta).mean()
+            np.testing.assert_allclose(r["prior_success"], pred, atol=1e-5)
+            quad = np.einsum("ni,ij,nj->n", x, a_inv, x)
+            np.testing.assert_allclose(r["ucb_width"], np.sqrt(quad).mean(), rtol=1e-4)
+            np.testing.assert_allclose(r["prior_rows"], (1 / quad).mean(), rtol=1e-4)
+            truth = success[food == f, a].mean()
+            np.testing.assert_allclose(r["true_success"], truth, atol=1e-6)
+    # ripe banana: only TA works in the table; apple: only TV0, which the prior saw
+    assert [rows[j]["true_success"] for j in range(6)] == [0, 0, 0, 0, 1, 1]
+    assert rows[6 + 2]["prior_success"] > 0.9
+    assert rows[6 + 2]["prior_rows"] > 10 * rows[2]["prior_rows"]
+
+
 class FakeTable(NamedTuple):
     """The OutcomeTable fields the protocol reads."""
 
@@ -167,6 +210,9 @@ def test_command_writes_summary_and_plot(tmp_path):
     assert len(summary) == 3 and (summary.num_seeds == 3).all()
     for name in ("protocol_actions.png", "config.json", "provenance.json"):
         assert (tmp_path / name).stat().st_size > 0
+    beliefs = pd.read_csv(tmp_path / "prior_beliefs.csv")  # warm start is on
+    assert list(beliefs.columns) == list(protocol.BELIEF_COLUMNS)
+    assert len(beliefs) == 3 * 6  # unripe, ripe (twice in the phases), carrot
     with np.load(tmp_path / "protocol_actions.npz") as f:
         assert f["actions"].shape == (3, 3, 64)
 

@@ -5,7 +5,10 @@ perception's cached entry points (`mjx_bite.commands.simulate.load_or_simulate`,
 `mjx_bite.perception.pipeline.featurize`), or from flags["outcome_table"] and
 flags["contexts"] (a ContextTable) when a caller already holds them. Writes
 protocol_summary.csv, protocol_actions.png, protocol_actions.npz (recorded
-actions [G, S, T] and optimal flags), config.json and provenance.json.
+actions [G, S, T] and optimal flags), with the warm start prior_beliefs.csv
+(per phase food and action: the prior's predicted and the true success, LinUCB's
+width sqrt(x^T A^-1 x) and the attempts the prior weighs as, 1 / x^T A^-1 x;
+see protocol.prior_beliefs), config.json and provenance.json.
 """
 
 from __future__ import annotations
@@ -96,7 +99,10 @@ def context_table(config, table, dim: int, cache_dir, flags: dict):
 
 
 def protocol_inputs(table, ctx, phases, backgrounds) -> tuple:
-    """(TableParams, seen [N]) from an OutcomeTable and a ContextTable."""
+    """(TableParams, seen [N], allowed [N]) from an OutcomeTable and a ContextTable.
+
+    allowed marks the instances on the schedule's backgrounds.
+    """
     n = table.success.shape[0]
     instance = np.asarray(ctx.instance)
     if np.sort(instance).tolist() != list(range(n)):
@@ -117,7 +123,7 @@ def protocol_inputs(table, ctx, phases, backgrounds) -> tuple:
         phases,
         allowed,
     )
-    return params, seen
+    return params, seen, allowed
 
 
 def run(config, out_dir: pathlib.Path, cache_dir, flags: dict) -> None:
@@ -134,7 +140,7 @@ def run(config, out_dir: pathlib.Path, cache_dir, flags: dict) -> None:
     ctx = context_table(config, table, s["dim"], cache_dir, flags)
     if ctx.features.shape[1] != s["dim"]:
         raise ValueError(f"contexts have d={ctx.features.shape[1]}, not {s['dim']}")
-    params, seen = protocol_inputs(table, ctx, s["phases"], s["backgrounds"])
+    params, seen, allowed = protocol_inputs(table, ctx, s["phases"], s["backgrounds"])
     key = jax.random.key(s["seed"])
     prior = None
     if s["warm_start"]:
@@ -156,6 +162,24 @@ def run(config, out_dir: pathlib.Path, cache_dir, flags: dict) -> None:
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_provenance(out_dir, config)
+    if prior is not None:
+        beliefs = pd.DataFrame(
+            protocol.prior_beliefs(
+                prior,
+                params,
+                s["reg"],
+                table.food,
+                table.food_names,
+                [f for f, _ in s["phases"]],
+                allowed,
+            ),
+            columns=list(protocol.BELIEF_COLUMNS),
+        )
+        atomic_write_text(
+            out_dir / "prior_beliefs.csv",
+            beliefs.to_csv(index=False, float_format="%.4g"),
+        )
+        print(beliefs.round(3).to_string(index=False))
     atomic_write_text(out_dir / "protocol_summary.csv", summary.to_csv(index=False))
     labels = [protocol.learner_label(lr) for lr in s["learners"]]
     atomic_save_npz(
