@@ -95,15 +95,14 @@ def make_egreedy(
         weight = 1.0 / jnp.asarray(prob, jnp.float32) if importance_weighted else 1.0
         weight = jnp.asarray(weight, jnp.float32)
         loss = jnp.asarray(loss, jnp.float32)
-        a_inv_arm = state.a_inv[action]
-        u = a_inv_arm @ x
+        u = state.a_inv[action] @ x
         theta_arm = state.theta[action]
         gain = weight * (loss - theta_arm @ x) / (1.0 + weight * jnp.dot(x, u))
         gram = state.gram
         if refactor:
             gram = gram.at[action].add(weight * jnp.outer(x, x))
         return EGreedyState(
-            a_inv=state.a_inv.at[action].set(ridge.downdate(a_inv_arm, u, x, weight)),
+            a_inv=ridge.downdate_arm(state.a_inv, action, u, x, weight),
             b=state.b.at[action].add(weight * loss * x),
             theta=state.theta.at[action].set(theta_arm + gain * u),
             gram=gram,

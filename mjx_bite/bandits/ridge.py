@@ -80,5 +80,34 @@ def downdate(
     Returns:
       [d', d'] updated inverse.
     """
+    return a_inv_arm + rank_one_correction(u, x, weight)
+
+
+def rank_one_correction(u: jax.Array, x: jax.Array, weight: jax.Array) -> jax.Array:
+    """-w u u^T / (1 + w x.u) [d', d']: what Sherman-Morrison adds to A^-1."""
     scale = weight / (1.0 + weight * jnp.dot(x, u))
-    return a_inv_arm - scale * jnp.outer(u, u)
+    return -scale * jnp.outer(u, u)
+
+
+def downdate_arm(
+    a_inv: jax.Array, action: jax.Array, u: jax.Array, x: jax.Array, weight: jax.Array
+) -> jax.Array:
+    """``downdate`` of arm ``action`` of a_inv [K, d', d'], as a scatter-add.
+
+    The correction needs only u and x, so adding it in place avoids gathering the
+    old [d', d'] block out first. Used where u came from that one arm alone
+    (egreedy): on the 2-core CPU its vmapped update ran 1.2-1.3x faster than
+    gather-and-set. LinUCB, whose select already reads every arm, gained nothing
+    there (0.9-1.1x at d = 128 / 512) and keeps ``downdate``.
+
+    Args:
+      a_inv: [K, d', d'] inverses of every arm.
+      action: [] int32 the arm to update.
+      u: [d'] A_action^-1 x.
+      x: [d'] context.
+      weight: [] w > 0.
+
+    Returns:
+      [K, d', d'] with arm ``action`` updated.
+    """
+    return a_inv.at[action].add(rank_one_correction(u, x, weight))
