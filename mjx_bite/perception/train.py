@@ -159,7 +159,11 @@ def _augment(key: jax.Array, rgbd: jax.Array, endpoints: jax.Array):
 
 
 @functools.partial(jax.jit, static_argnums=(1, 2, 3))
-def _step(params, static, optimizer, weights, opt_state, key, rgbd, targets):
+def _step(params, static, optimizer, weights, opt_state, key, data, targets, idx):
+    # The minibatch is gathered here, from the whole training set on the device,
+    # so a step is one dispatch that sends only idx [B].
+    rgbd = data[idx]
+    targets = jax.tree.map(lambda a: a[idx], targets)
     keys = jax.random.split(key, rgbd.shape[0])
     rgbd, ends = jax.vmap(_augment)(keys, rgbd, targets.endpoints)
     targets = targets._replace(endpoints=ends)
@@ -236,14 +240,7 @@ def train_spanet(
         aug_keys = jax.random.split(k_aug, num_batches)
         for idx, k_step in zip(batches, aug_keys):  # one jitted step per minibatch
             params, opt_state, loss = _step(
-                params,
-                static,
-                optimizer,
-                weights,
-                opt_state,
-                k_step,
-                data[idx],
-                jax.tree.map(lambda a, i=idx: a[i], tgt),
+                params, static, optimizer, weights, opt_state, k_step, data, tgt, idx
             )
             epoch_loss.append(loss)
         losses.append(jnp.mean(jnp.stack(epoch_loss)))
