@@ -231,6 +231,9 @@ def train_spanet(
     )
     weights = (float(cfg.endpoint_weight), float(cfg.food_weight))
     losses, maes = [], []
+    held = None  # moved to the device once, not every epoch
+    if heldout is not None and len(heldout[0]):
+        held = (jnp.asarray(heldout[0]), jnp.asarray(heldout[1], jnp.float32))
     num_batches = num // batch_size
     for k_epoch in jax.random.split(k_train, cfg.epochs):
         k_perm, k_aug = jax.random.split(k_epoch)
@@ -244,15 +247,8 @@ def train_spanet(
             )
             epoch_loss.append(loss)
         losses.append(jnp.mean(jnp.stack(epoch_loss)))
-        if heldout is not None and len(heldout[0]):
-            maes.append(
-                _heldout_mae(
-                    params,
-                    static,
-                    jnp.asarray(heldout[0]),
-                    jnp.asarray(heldout[1], jnp.float32),
-                )
-            )
+        if held is not None:
+            maes.append(_heldout_mae(params, static, *held))
         if progress is not None:
             progress(1)
     return TrainResult(
