@@ -1,5 +1,6 @@
 """`mjx-bite paper`: config resolution and the checks made before any compute."""
 
+import pandas as pd
 import pytest
 
 from mjx_bite.commands import paper
@@ -43,3 +44,36 @@ def test_one_sim_everywhere_and_full_scale():
 def test_bad_configs_fail_before_compute(changes, message):
     with pytest.raises(ValueError, match=message):
         paper.validate(paper.resolve(_config(**changes)))
+
+
+def test_report_reads_the_warm_start_beliefs(tmp_path):
+    from mjx_bite.analysis.tables import SUMMARY_COLUMNS
+    from mjx_bite.protocol import ACTION_LABELS, BELIEF_COLUMNS
+    from mjx_bite.protocol import SUMMARY_COLUMNS as PS
+
+    (tmp_path / "sweep").mkdir()
+    (tmp_path / "protocol").mkdir()
+    sweep = pd.DataFrame(
+        [dict.fromkeys(SUMMARY_COLUMNS, 1.0) for _ in range(2)]
+    ).assign(algorithm=["linucb", "uniform"], dim=32, horizon=100)
+    sweep.to_csv(tmp_path / "sweep" / "summary.csv", index=False)
+    proto = pd.DataFrame([dict.fromkeys(PS, 0.5)]).assign(algorithm="linucb")
+    proto.to_csv(tmp_path / "protocol" / "protocol_summary.csv", index=False)
+    text = paper.report(tmp_path, {}, {"simulate": 1.0})
+    assert "warm start predicted" not in text  # no beliefs file: no warm start
+    beliefs = pd.DataFrame(
+        [
+            dict(
+                zip(
+                    BELIEF_COLUMNS,
+                    ("banana_ripe", a, 0.7 - 0.1 * i, 0.1, 0.05, 250 + i),
+                )
+            )
+            for i, a in enumerate(ACTION_LABELS)
+        ]
+    )
+    beliefs.to_csv(tmp_path / "protocol" / "prior_beliefs.csv", index=False)
+    text = paper.report(tmp_path, {}, {"simulate": 1.0})
+    assert "VS0 at 0.70 and TA0 at 0.30" in text
+    assert "weighing as 250-255 attempts" in text
+    assert "| banana_ripe | TA90 |" in text

@@ -177,6 +177,7 @@ def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
         _table(out_dir / "protocol" / "protocol_summary.csv"),
         "![protocol](protocol/protocol_actions.png)",
         "",
+        *_beliefs_section(out_dir / "protocol" / "prior_beliefs.csv"),
         "## Off-policy estimators vs ground truth",
         "",
         _table(out_dir / "ope" / "ope_bias_variance.csv", rows=40),
@@ -196,10 +197,39 @@ def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
             f"{100 * lin.carrot_optimal_rate:.0f}% of carrot attempts. The OPE table "
             "shows the per-food direct method's herding bias, which does not shrink "
             "with more logged data, against the doubly robust estimate's variance."
+            + _beliefs_reading(out_dir / "protocol" / "prior_beliefs.csv")
         ),
         "",
     ]
     return "\n".join(lines)
+
+
+def _beliefs_section(path: pathlib.Path) -> list[str]:
+    if not path.exists():  # the protocol ran without the warm start
+        return []
+    return [
+        "What the warm start predicted for each phase food before any attempt "
+        "(`prior_rows`: the attempts the prior weighs as):",
+        "",
+        _table(path, rows=24),
+    ]
+
+
+def _beliefs_reading(path: pathlib.Path) -> str:
+    if not path.exists():
+        return ""
+    df = pd.read_csv(path)
+    ripe = df[df.food == "banana_ripe"].set_index("action")
+    if not {"VS0", "TA0"} <= set(ripe.index):
+        return ""
+    vs, ta = ripe.loc["VS0"], ripe.loc["TA0"]
+    return (
+        f" Before any attempt the warm start predicted ripe banana's VS0 at "
+        f"{vs.prior_success:.2f} and TA0 at {ta.prior_success:.2f} (true "
+        f"{vs.true_success:.2f} and {ta.true_success:.2f}), weighing as "
+        f"{ripe.prior_rows.min():.0f}-{ripe.prior_rows.max():.0f} attempts per "
+        "action: 27 ripe-banana attempts move it little."
+    )
 
 
 def _table_sorted(path: pathlib.Path) -> str:
