@@ -30,6 +30,12 @@ banana (the real-data food) was refitted after revision 4 on CPU (`--foods
 banana`, 17 generations at population 8 with 8 instances): on 24 independent
 instances per cell its per-background MAE went from 0.256 to 0.161 (TA isolated
 / lettuce / wall 0.00 / 0.00 / 0.29 -> 0.25 / 0.29 / 0.54; robot 0.2 / 0.6 / 0.9).
+carrot was refitted the same way (13 generations): at 64 x 4 on the GPU, before,
+it was almost never skewered (VS90 0.03 against the robot's 0.53); on 24
+independent instances per cell its per-background MAE went from 0.162 to 0.125
+(VS90 0.03 -> 0.35; TV90 stays 0.00 against 0.43). The fit raised its plate
+friction to 0.92, above the 0.3-0.6 of a wet plate: read it as an effective
+parameter, not a measured one.
 The GPU run (population 16, 8 instances per cell) is still to come. The other
 fits predate model revision 4, which moved the `wall` background's rim to the
 item's side away from the plate's centre (before, it stood wherever the
@@ -100,12 +106,12 @@ FOODS = {
         shape="capsule",
         half_size=(0.025, 0.006, 0.006),
         density=1030.0,
-        friction=0.2961,
-        pen_pressure=1.793e07,
-        shaft_shear=748.8,
-        bearing=1.474e05,
-        support=0.1783,
-        damage_len=0.0006905,
+        friction=0.9246,
+        pen_pressure=1.796e07,
+        shaft_shear=685.2,
+        bearing=4.609e05,
+        support=0.3977,
+        damage_len=0.003021,
     ),
     "cauliflower": dict(
         shape="ellipsoid",
