@@ -180,7 +180,7 @@ def prior_beliefs(
 
     Args:
       prior: the warm start (bias feature included: d' = d + 1).
-      params: the table env's params (features [N, d], success [N, K, S]).
+      params: the table env's params (features [N, d], mean_loss [N, K]).
       reg: ridge lambda of the learners.
       food: [N] food index of each instance into food_names.
       food_names: the table's food names.
@@ -199,10 +199,7 @@ def prior_beliefs(
     gram = xx + float(reg) * np.eye(width)[None]
     a_inv = np.linalg.inv(gram)  # [K, d', d']
     theta = np.einsum("kij,kj->ki", a_inv, xc)
-    valid = np.asarray(params.valid, bool)
-    success = np.asarray(params.success, np.float64)
-    hits = np.where(valid, success, 0.0).sum(-1)
-    true = hits / np.maximum(valid.sum(-1), 1)  # [N, K]
+    true = 1.0 - np.asarray(params.mean_loss, np.float64)  # [N, K] over valid seeds
     allowed = np.ones(feats.shape[0], bool) if allowed is None else allowed
     rows = []
     for name in dict.fromkeys(foods):
