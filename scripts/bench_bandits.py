@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 from mjx_bite import bandits  # noqa: E402
 from mjx_bite import run as runner  # noqa: E402
-from mjx_bite.bandits import reference  # noqa: E402
+from mjx_bite.bandits import linucb, reference  # noqa: E402
 from mjx_bite.synthetic import make_synthetic  # noqa: E402
 
 K = 6
@@ -48,7 +48,11 @@ def parse(argv: list[str]) -> argparse.Namespace:
         "--learners", type=ints, help="learner counts L",
         default=[1, 64, 1024] if cpu else [1, 64, 256, 1024, 4096, 16384, 65536],
     )  # fmt: skip
-    p.add_argument("--algorithms", default="linucb,egreedy")
+    p.add_argument(
+        "--algorithms", default="linucb,egreedy",
+        help="names, or linucb:FORM to time one of linucb.UPDATE_FORMS "
+        "(e.g. linucb,linucb:add for a same-run A/B of the write-back)",
+    )  # fmt: skip
     p.add_argument("--steps", type=int, default=64 if cpu else 256, help="rounds T")
     p.add_argument("--budget-gb", type=float, help="largest learner state to run")
     p.add_argument("--min-seconds", type=float, default=1.0, help="timing per cell")
@@ -57,8 +61,15 @@ def parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--no-compile-cache", action="store_true", help="time cold compiles")
     args = p.parse_args(argv)
     args.algorithms = args.algorithms.split(",")
-    if not set(args.algorithms) <= set(bandits.ALGORITHMS):
-        p.error(f"--algorithms must be from {sorted(bandits.ALGORITHMS)}")
+    for name in args.algorithms:
+        base, _, form = name.partition(":")
+        if base not in bandits.ALGORITHMS or (
+            form and (base != "linucb" or form not in linucb.UPDATE_FORMS)
+        ):
+            p.error(
+                f"--algorithms: {name!r} is not one of {sorted(bandits.ALGORITHMS)} "
+                f"or linucb:FORM with FORM in {linucb.UPDATE_FORMS}"
+            )
     if min(args.dims + args.learners + [args.steps]) < 1:
         p.error("dims, learners and steps must be positive")
     if args.budget_gb is None:  # accelerators report their memory; CPU: 4 GB
@@ -86,7 +97,9 @@ def _median_seconds(call, min_seconds: float) -> float:
 def bench_jax(name: str, dim: int, num: int, steps: int, min_seconds: float):
     """(compile seconds, seconds per call of L learners x T rounds)."""
     env, params = make_synthetic(jax.random.key(0), dim, K, pool_size=1024)
-    run = runner.make_run(bandits.make(name, K, dim), env, steps, checkpoints=(steps,))
+    base, _, form = name.partition(":")
+    learner = bandits.make(base, K, dim, **({"update_form": form} if form else {}))
+    run = runner.make_run(learner, env, steps, checkpoints=(steps,))
     hp = bandits.Hyper(
         **{k: jnp.full((num,), v, jnp.float32) for k, v in HYPER.items()}
     )
@@ -124,7 +137,7 @@ def targets(results: dict, cpu: bool) -> list[str]:
         if cpu and num == 1024 and dim in CPU_TARGETS:
             ok, goal = rate >= CPU_TARGETS[dim] * ref, f">= {CPU_TARGETS[dim]:g}x NumPy"
             out.append(f"- {name} L={num} d={dim}: {rate / ref:.1f}x ({goal})")
-        elif not cpu and name == "linucb" and dim in GPU_TARGETS:
+        elif not cpu and name.startswith("linucb") and dim in GPU_TARGETS:
             best = max(
                 r for (n, d, _), (r, _) in results.items() if (n, d) == (name, dim)
             )
@@ -157,10 +170,13 @@ def main(argv: list[str]) -> None:
         "| NumPy steps/s | speedup | GB/s |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    results = {}
+    results, refs = {}, {}
     for name in args.algorithms:
         for dim in args.dims:
-            ref = bench_reference(name, dim, args.ref_seconds)
+            base = name.partition(":")[0]  # linucb:FORM shares linucb's reference
+            if (base, dim) not in refs:
+                refs[base, dim] = bench_reference(base, dim, args.ref_seconds)
+            ref = refs[base, dim]
             for num in args.learners:
                 state = K * (dim + 1) ** 2 * 4 * num
                 cell = f"| {name} | {dim} | {num} | {state / 1e6:,.1f} |"
@@ -173,7 +189,7 @@ def main(argv: list[str]) -> None:
                 gbs = (K + 1) * (dim + 1) ** 2 * 4 * rate / 1e9
                 lines.append(
                     f"{cell} {comp:.1f} | {per_call:.4f} | {rate:,.0f} | {ref:,.0f} | "
-                    f"{rate / ref:.1f}x | {f'{gbs:.1f}' if name == 'linucb' else ''} |"
+                    f"{rate / ref:.1f}x | {f'{gbs:.1f}' if name.startswith('linucb') else ''} |"
                 )
                 print(lines[-1], flush=True)
                 # the table so far, so an interrupted run still leaves its rows

@@ -27,8 +27,16 @@ class LinUCBState(NamedTuple):
     count: jax.Array  # [K] int32 pulls per arm
 
 
+UPDATE_FORMS = ("set", "add")
+
+
 def make_linucb(
-    num_arms: int, dim: int, *, bias: bool = True, refactor: bool = False
+    num_arms: int,
+    dim: int,
+    *,
+    bias: bool = True,
+    refactor: bool = False,
+    update_form: str = "set",
 ) -> Bandit:
     """Makes a LinUCB learner.
 
@@ -43,10 +51,18 @@ def make_linucb(
       dim: raw context width d.
       bias: prepend a constant-1 feature (as in the published system).
       refactor: also store A and re-factorise A^-1 from it at each refresh.
+      update_form: how the chosen arm's inverse is written back (same numbers,
+        different memory traffic): "set" gathers the old [d', d'] block,
+        downdates it and scatters it back; "add" scatter-adds the rank-1
+        correction, which needs only u and x (`ridge.downdate_arm`).
 
     Returns:
       A Bandit.
     """
+    if update_form not in UPDATE_FORMS:
+        raise ValueError(
+            f"update_form must be one of {UPDATE_FORMS}, got {update_form!r}"
+        )
     width = dim + int(bias)
 
     def init(hp: Hyper, prior: Prior | None = None) -> LinUCBState:
@@ -85,9 +101,12 @@ def make_linucb(
         x = augment(x, bias)
         u = _products(state, x)[action]
         one = jnp.float32(1.0)
-        a_inv = state.a_inv.at[action].set(
-            ridge.downdate(state.a_inv[action], u, x, one)
-        )
+        if update_form == "add":
+            a_inv = ridge.downdate_arm(state.a_inv, action, u, x, one)
+        else:
+            a_inv = state.a_inv.at[action].set(
+                ridge.downdate(state.a_inv[action], u, x, one)
+            )
         loss = jnp.asarray(loss, jnp.float32)
         b = state.b.at[action].add(loss * x)
         gram = state.gram

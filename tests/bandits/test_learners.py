@@ -259,6 +259,19 @@ def test_vmapped_units_equal_single_learners(name, key):
         chex.assert_trees_all_close(new_i, jax.tree.map(lambda v, i=i: v[i], new))
 
 
+def test_linucb_update_forms_agree():
+    """'add' (scatter-add of the correction) and 'set' write the same inverses."""
+    hp = _hyper()
+    hist = _history(20)
+    feed = jax.jit(
+        lambda form: _feed(bandits.make("linucb", K, D, update_form=form), hp, hist),
+        static_argnums=0,
+    )
+    chex.assert_trees_all_close(feed("add"), feed("set"), rtol=1e-6, atol=1e-7)
+    with pytest.raises(ValueError, match="update_form must be one of"):
+        bandits.make("linucb", K, D, update_form="fused")
+
+
 # --------------------------------------------------------------- bad input
 
 
