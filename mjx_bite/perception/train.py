@@ -8,9 +8,12 @@ taken over the better of the two endpoint orders (the axis has no direction),
 plus ``food_weight`` times the cross-entropy of the food-identity head (see
 spanet.py; only the training loss reads that head).
 A width d costs one jitted training-step program whatever the epoch count.
-Minibatches are stepped from Python rather than by ``lax.scan``: on XLA:CPU the
-convolutions inside a while loop ran ~6x slower (47 vs 8 ms per step of 32
-crops measured on the 2-core CPU), and one dispatch per step is negligible.
+On CPU, minibatches are stepped from Python rather than by ``lax.scan``: on
+XLA:CPU the convolutions inside a while loop ran ~6x slower (47 vs 8 ms per step
+of 32 crops measured on the 2-core CPU), and one dispatch per step is negligible.
+On an accelerator the opposite holds: a step of 32 crops is far shorter than its
+dispatch (an H100 spent 0.5-0.6 s per epoch of ~30 steps), so there one jitted
+``lax.scan`` runs a whole epoch (one dispatch per epoch, the same steps and keys).
 """
 
 from __future__ import annotations
@@ -158,8 +161,7 @@ def _augment(key: jax.Array, rgbd: jax.Array, endpoints: jax.Array):
     return rgbd, pts.reshape(4)
 
 
-@functools.partial(jax.jit, static_argnums=(1, 2, 3))
-def _step(params, static, optimizer, weights, opt_state, key, data, targets, idx):
+def _step_body(params, static, optimizer, weights, opt_state, key, data, targets, idx):
     # The minibatch is gathered here, from the whole training set on the device,
     # so a step is one dispatch that sends only idx [B].
     rgbd = data[idx]
@@ -171,6 +173,25 @@ def _step(params, static, optimizer, weights, opt_state, key, data, targets, idx
     with jax.numpy_dtype_promotion("standard"):  # optax mixes int32 counts in
         updates, opt_state = optimizer.update(grads, opt_state, params)
     return optax.apply_updates(params, updates), opt_state, loss
+
+
+_step = jax.jit(_step_body, static_argnums=(1, 2, 3))
+
+
+@functools.partial(jax.jit, static_argnums=(1, 2, 3))
+def _epoch(params, static, optimizer, weights, opt_state, keys, data, targets, batches):
+    """All of an epoch's steps in one program: keys [S], batches [S, B] int."""
+
+    def body(carry, xs):
+        params, opt_state = carry
+        key, idx = xs
+        params, opt_state, loss = _step_body(
+            params, static, optimizer, weights, opt_state, key, data, targets, idx
+        )
+        return (params, opt_state), loss
+
+    (params, opt_state), loss = jax.lax.scan(body, (params, opt_state), (keys, batches))
+    return params, opt_state, loss
 
 
 @functools.partial(jax.jit, static_argnums=1)
@@ -190,6 +211,7 @@ def train_spanet(
     cfg: TrainConfig,
     heldout: tuple[np.ndarray, np.ndarray] | None = None,
     progress: Callable[[int], None] | None = None,
+    scan_epochs: bool | None = None,
 ) -> TrainResult:
     """Trains one network of feature width ``dim`` on training crops only.
 
@@ -201,6 +223,8 @@ def train_spanet(
       cfg: training settings.
       heldout: optional (rgbd [M, R, R, 4], success [M, 6]) for the curve.
       progress: optional callback called with 1 after every epoch.
+      scan_epochs: run each epoch as one ``lax.scan`` program (same steps and
+        keys; None: on accelerators, not on CPU; see the module docstring).
 
     Returns:
       TrainResult with the trained network and per-epoch curves.
@@ -235,18 +259,28 @@ def train_spanet(
     if heldout is not None and len(heldout[0]):
         held = (jnp.asarray(heldout[0]), jnp.asarray(heldout[1], jnp.float32))
     num_batches = num // batch_size
+    if scan_epochs is None:
+        scan_epochs = jax.default_backend() != "cpu"
     for k_epoch in jax.random.split(k_train, cfg.epochs):
         k_perm, k_aug = jax.random.split(k_epoch)
         perm = np.asarray(jax.random.permutation(k_perm, num))
         batches = perm[: num_batches * batch_size].reshape(num_batches, batch_size)
         epoch_loss = []
         aug_keys = jax.random.split(k_aug, num_batches)
-        for idx, k_step in zip(batches, aug_keys):  # one jitted step per minibatch
-            params, opt_state, loss = _step(
-                params, static, optimizer, weights, opt_state, k_step, data, tgt, idx
-            )
-            epoch_loss.append(loss)
-        losses.append(jnp.mean(jnp.stack(epoch_loss)))
+        if scan_epochs:
+            params, opt_state, epoch_loss = _epoch(
+                params, static, optimizer, weights, opt_state, aug_keys, data, tgt,
+                jnp.asarray(batches),
+            )  # fmt: skip
+        else:
+            for idx, k_step in zip(batches, aug_keys):  # one jitted step per batch
+                params, opt_state, loss = _step(
+                    params, static, optimizer, weights, opt_state, k_step, data, tgt,
+                    idx,
+                )  # fmt: skip
+                epoch_loss.append(loss)
+            epoch_loss = jnp.stack(epoch_loss)
+        losses.append(jnp.mean(epoch_loss))
         if held is not None:
             maes.append(_heldout_mae(params, static, *held))
         if progress is not None:

@@ -46,6 +46,22 @@ def test_briefly_trained(key, tiny_table, tiny_crops):
     np.testing.assert_array_equal(res.net.in_mean.shape, (4,))
 
 
+def test_scanned_epochs_equal_stepped_epochs(key, tiny_table, tiny_crops):
+    """The accelerator path (one lax.scan per epoch) trains the same network."""
+    rgbd, centre = tiny_crops
+    tgt = _targets(tiny_table, centre)
+    runs = [
+        train.train_spanet(key, 4, rgbd, tgt, TINY_TRAIN, scan_epochs=scan)
+        for scan in (False, True)
+    ]
+    np.testing.assert_allclose(runs[0].train_loss, runs[1].train_loss, rtol=1e-4)
+    for a, b in zip(
+        jax.tree.leaves(runs[0].net), jax.tree.leaves(runs[1].net), strict=True
+    ):
+        if isinstance(a, jax.Array):
+            np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
+
+
 def test_endpoint_targets_known_answer():
     ends = train.endpoint_targets(
         np.array([[0.02, 0.01, 0.01]]),
