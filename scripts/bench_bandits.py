@@ -187,10 +187,10 @@ def main(argv: list[str]) -> None:
                 rate = num * args.steps / per_call
                 results[name, dim, num] = (rate, ref)
                 gbs = (K + 1) * (dim + 1) ** 2 * 4 * rate / 1e9
+                gbs = f"{gbs:.1f}" if base == "linucb" else ""
                 lines.append(
                     f"{cell} {comp:.1f} | {per_call:.4f} | {rate:,.0f} | {ref:,.0f} | "
-                    f"{rate / ref:.1f}x | {f'{gbs:.1f}' if name.startswith('linucb') else ''} "
-                    "|"
+                    f"{rate / ref:.1f}x | {gbs} |"
                 )
                 print(lines[-1], flush=True)
                 # the table so far, so an interrupted run still leaves its rows
