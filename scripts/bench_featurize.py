@@ -99,8 +99,9 @@ def main() -> None:
         f"## featurize: {source}, N={num}, dims={args.dims}, "
         f"epochs={cfg.train.epochs}, res={cfg.render.resolution}",
         "",
-        f"wall time {wall:.1f} s on {os.cpu_count()} CPU cores "
-        f"(load average {os.getloadavg()[0]:.1f}; cold JAX cache: "
+        f"wall time {wall:.1f} s on {jax.devices()[0].device_kind} "
+        f"({jax.default_backend()}; host {os.cpu_count()} CPU cores, "
+        f"load average {os.getloadavg()[0]:.1f}; cold JAX cache: "
         f"{not args.jax_cache}); outputs in {tmp / 'out'}",
         "",
         "| variant | d | MAE net | MAE food mean | probe acc | "
