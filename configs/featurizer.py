@@ -14,6 +14,9 @@ three other split seeds (d = 32 and 128; d = 32 and 1024 for the clip) the
 held-out success MAE was 0.258 / 0.210 / 0.199 after 50 / 100 / 200 epochs at
 step 2e-3, 0.194 after 150 epochs at 4e-3, and 0.192 with the clip, which also
 kept all six runs below the per-food mean (0.215). Weight decay did not help.
+Doubling to 300 epochs is within noise: over all seven widths, 0.197 against
+0.197 on split seed 1 (every width below that split's food mean, 0.230) and 0.193
+against 0.203 on the default seed (food mean 0.206), so 150 stays.
 """
 
 import importlib.util
