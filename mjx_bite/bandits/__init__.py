@@ -25,7 +25,8 @@ def make(name: str, num_arms: int = 6, dim: int = 128, **options) -> Bandit:
       name: one of ALGORITHMS ("linucb", "egreedy").
       num_arms: K >= 1.
       dim: raw context width d >= 1 (the bias feature is added by the learner).
-      **options: static options of the factory (bias, refactor, importance_weighted).
+      **options: static options of the factory (bias, refactor, importance_weighted,
+        update_form).
 
     Returns:
       A Bandit.
