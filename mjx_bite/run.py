@@ -115,7 +115,8 @@ def make_run(
       checkpoints: 1-based round counts at which to report cumulative regret
         (default: log-spaced).
       record: also return per-round actions, losses and regret.
-      refresh_every: rounds between learner refreshes (static).
+      refresh_every: rounds between learner refreshes (static; capped at the
+        learner's `max_refresh_every`).
 
     Returns:
       A pure function, to be jitted and vmapped by the caller.
@@ -128,7 +129,9 @@ def make_run(
     checkpoints = tuple(checkpoints or log_checkpoints(horizon))
     if min(checkpoints) < 1 or max(checkpoints) > horizon:
         raise ValueError(f"checkpoints must lie in [1, {horizon}], got {checkpoints}")
-    block = max(1, min(int(refresh_every), horizon))
+    # a learner with a bounded buffer (LinUCB's deferred updates) caps the block
+    block = min(int(refresh_every), bandit.max_refresh_every or horizon)
+    block = max(1, min(block, horizon))
     num_blocks, remainder = divmod(horizon, block)
     last = max(1, -(-horizon // 10))
 

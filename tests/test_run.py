@@ -189,3 +189,20 @@ def test_log_checkpoints():
     cps = runner.log_checkpoints(1000, num=20)
     assert cps[0] == 1 and cps[-1] == 1000 and list(cps) == sorted(set(cps))
     assert runner.log_checkpoints(1) == (1,)
+
+
+def test_deferred_linucb_caps_the_refresh_block():
+    """LinUCB with deferred updates (8 buffer slots) under refresh_every = 64: the
+    runner refreshes every 8 rounds, so the learner, vmapped over 3 settings,
+    makes the same choices as the gather-and-set form over T = 256 rounds; with
+    the cap removed, the buffer would overflow and drop corrections."""
+    env, params = _env()
+    hp = _hyper(3)
+    keys = jax.random.split(jax.random.key(2), 3)
+    out = {}
+    for form in ("set", "deferred"):
+        bandit = bandits.make("linucb", K, D, update_form=form, deferred_slots=8)
+        run = runner.make_run(bandit, env, T, record=True, refresh_every=64)
+        out[form] = jax.jit(jax.vmap(run, in_axes=(None, 0, 0)))(params, hp, keys)
+    np.testing.assert_array_equal(out["deferred"].actions, out["set"].actions)
+    np.testing.assert_allclose(out["deferred"].regret, out["set"].regret, rtol=1e-5)

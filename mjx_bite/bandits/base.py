@@ -49,6 +49,9 @@ class Bandit(NamedTuple):
         the runner calls it every `refresh_every` rounds. It never changes the
         learner's statistics, only how accurately they are represented.
       theta: (state) -> [K, d'] current ridge estimates (for inspection and tests).
+      max_refresh_every: None, or the most rounds the learner may go between
+        refreshes (a buffer that `refresh` empties); the runner's refresh
+        interval is capped at it.
     """
 
     name: str
@@ -59,6 +62,7 @@ class Bandit(NamedTuple):
     update: Callable[..., Any]
     refresh: Callable[..., Any]
     theta: Callable[..., jax.Array]
+    max_refresh_every: int | None = None
 
 
 def augment(x: jax.Array, bias: bool) -> jax.Array:

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from mjx_bite.bandits import ridge
+from mjx_bite.bandits import deferred, ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
 
 
@@ -25,9 +25,10 @@ class LinUCBState(NamedTuple):
     b: jax.Array  # [K, d'] float32 per-arm sum of c x (plus the prior's)
     gram: jax.Array | None  # [K, d', d'] float32 A itself, only with refactor=True
     count: jax.Array  # [K] int32 pulls per arm
+    pending: deferred.Pending | None = None  # update_form="deferred" only
 
 
-UPDATE_FORMS = ("set", "add")
+UPDATE_FORMS = ("set", "add", "deferred")
 
 
 def make_linucb(
@@ -37,6 +38,7 @@ def make_linucb(
     bias: bool = True,
     refactor: bool = False,
     update_form: str = "set",
+    deferred_slots: int = 32,
 ) -> Bandit:
     """Makes a LinUCB learner.
 
@@ -54,7 +56,14 @@ def make_linucb(
       update_form: how the chosen arm's inverse is written back (same numbers,
         different memory traffic): "set" gathers the old [d', d'] block,
         downdates it and scatters it back; "add" scatter-adds the rank-1
-        correction, which needs only u and x (`ridge.downdate_arm`).
+        correction, which needs only u and x (`ridge.downdate_arm`);
+        "deferred" leaves the inverses as they are for up to `deferred_slots`
+        rounds, keeps the corrections in a buffer that `select` accounts for
+        exactly, and applies them in bulk at `refresh` (bandits/deferred.py), so
+        a step reads the inverses once and writes none. The runner refreshes at
+        least every `deferred_slots` rounds (`Bandit.max_refresh_every`); code
+        that calls `update` itself must do the same.
+      deferred_slots: M, the buffer length of update_form="deferred".
 
     Returns:
       A Bandit.
@@ -63,7 +72,18 @@ def make_linucb(
         raise ValueError(
             f"update_form must be one of {UPDATE_FORMS}, got {update_form!r}"
         )
+    if update_form == "deferred" and refactor:
+        raise ValueError(
+            "update_form='deferred' re-applies its corrections at every refresh; "
+            "refactor=True would re-factorise every deferred_slots rounds: use "
+            "update_form='set' with refactor"
+        )
+    if update_form == "deferred" and not (
+        isinstance(deferred_slots, int) and deferred_slots >= 1
+    ):
+        raise ValueError(f"deferred_slots must be an int >= 1, got {deferred_slots!r}")
     width = dim + int(bias)
+    is_deferred = update_form == "deferred"
 
     def init(hp: Hyper, prior: Prior | None = None) -> LinUCBState:
         a_inv, b, gram = ridge.initial_statistics(num_arms, width, hp.reg, prior)
@@ -72,10 +92,14 @@ def make_linucb(
             b=b,
             gram=gram if refactor else None,
             count=jnp.zeros((num_arms,), jnp.int32),
+            pending=deferred.empty(deferred_slots, width) if is_deferred else None,
         )
 
     def _products(state: LinUCBState, x: jax.Array) -> jax.Array:
-        return jnp.einsum("kij,j->ki", state.a_inv, x)  # [K, d'] u_a = A_a^-1 x
+        u = jnp.einsum("kij,j->ki", state.a_inv, x)  # [K, d'] u_a = A_a^-1 x
+        if is_deferred:  # the inverses lag; the buffer holds the difference
+            u = deferred.corrected_products(u, state.pending, x, num_arms)
+        return u
 
     def select(
         key: jax.Array, state: LinUCBState, x: jax.Array, hp: Hyper
@@ -101,7 +125,10 @@ def make_linucb(
         x = augment(x, bias)
         u = _products(state, x)[action]
         one = jnp.float32(1.0)
-        if update_form == "add":
+        pending = state.pending
+        if is_deferred:
+            a_inv, pending = state.a_inv, deferred.push(pending, u, x, action, one)
+        elif update_form == "add":
             a_inv = ridge.downdate_arm(state.a_inv, action, u, x, one)
         else:
             a_inv = state.a_inv.at[action].set(
@@ -112,15 +139,24 @@ def make_linucb(
         gram = state.gram
         if refactor:
             gram = gram.at[action].add(jnp.outer(x, x))
-        return LinUCBState(a_inv, b, gram, state.count.at[action].add(1))
+        return LinUCBState(a_inv, b, gram, state.count.at[action].add(1), pending)
 
     def refresh(state: LinUCBState, hp: Hyper) -> LinUCBState:
         del hp
+        if is_deferred:
+            a_inv, pending = deferred.flush(state.a_inv, state.pending)
+            return state._replace(a_inv=a_inv, pending=pending)
         if not refactor:
             return state
         return state._replace(a_inv=jax.vmap(ridge.invert_spd)(state.gram))
 
     def theta(state: LinUCBState) -> jax.Array:
-        return jnp.einsum("kij,kj->ki", state.a_inv, state.b)
+        a_inv = deferred.flush(state.a_inv, state.pending)[0] if is_deferred else None
+        return jnp.einsum(
+            "kij,kj->ki", state.a_inv if a_inv is None else a_inv, state.b
+        )
 
-    return Bandit("linucb", num_arms, dim, init, select, update, refresh, theta)
+    return Bandit(
+        "linucb", num_arms, dim, init, select, update, refresh, theta,
+        max_refresh_every=deferred_slots if is_deferred else None,
+    )  # fmt: skip

@@ -1,5 +1,7 @@
 """Every registered learner: shapes, known answers, exploration, vmap, bad input."""
 
+import functools
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -260,16 +262,52 @@ def test_vmapped_units_equal_single_learners(name, key):
 
 
 def test_linucb_update_forms_agree():
-    """'add' (scatter-add of the correction) and 'set' write the same inverses."""
+    """'add' and 'deferred' hold the same learner as 'set' (gather-and-set).
+
+    'add' writes the same inverses; 'deferred' leaves them stale until refresh,
+    but its scores and theta already equal set's, and after refresh so do its
+    inverses (20 updates in a buffer of 24 slots)."""
     hp = _hyper()
     hist = _history(20)
-    feed = jax.jit(
-        lambda form: _feed(bandits.make("linucb", K, D, update_form=form), hp, hist),
-        static_argnums=0,
-    )
-    chex.assert_trees_all_close(feed("add"), feed("set"), rtol=1e-6, atol=1e-7)
-    with pytest.raises(ValueError, match="update_form must be one of"):
-        bandits.make("linucb", K, D, update_form="fused")
+
+    def learner(form):
+        return bandits.make("linucb", K, D, update_form=form, deferred_slots=24)
+
+    @functools.partial(jax.jit, static_argnums=0)
+    def feed(form):
+        bandit = learner(form)
+        state = _feed(bandit, hp, hist)
+        u = bandit.theta(state)
+        return state, u, bandit.refresh(state, hp)
+
+    ref, theta_ref, _ = feed("set")
+    add, theta_add, _ = feed("add")
+    chex.assert_trees_all_close(add, ref, rtol=1e-6, atol=1e-7)
+    lazy, theta_lazy, flushed = feed("deferred")
+    assert int(lazy.pending.count) == 20
+    assert not np.allclose(lazy.a_inv, ref.a_inv)  # stale until refresh
+    np.testing.assert_allclose(theta_lazy, theta_ref, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(flushed.a_inv, ref.a_inv, rtol=1e-5, atol=1e-6)
+    assert int(flushed.pending.count) == 0
+    for x in jax.random.normal(jax.random.key(5), (16, D)):  # the same choices
+        a_set, _ = learner("set").select(None, ref, x, hp)
+        a_lazy, _ = learner("deferred").select(None, lazy, x, hp)
+        assert int(a_set) == int(a_lazy)
+    assert learner("deferred").max_refresh_every == 24
+    assert learner("set").max_refresh_every is None
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(update_form="fused"), "update_form must be one of"),
+        (dict(update_form="deferred", refactor=True), "refactor"),
+        (dict(update_form="deferred", deferred_slots=0), "deferred_slots"),
+    ],
+)
+def test_linucb_rejects_bad_update_options(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        bandits.make("linucb", K, D, **kwargs)
 
 
 # --------------------------------------------------------------- bad input

@@ -216,8 +216,17 @@ def _case(dim, horizon):
     return env, params, stream, logged_prior(params, seed=99)
 
 
-@pytest.mark.parametrize("name", sorted(bandits.ALGORITHMS))
-def test_agrees_with_reference(name, horizon=10_000, dim=64):
+@pytest.mark.parametrize(
+    "name,options",
+    [
+        ("egreedy", {}),
+        ("linucb", {}),
+        ("linucb", {"update_form": "add"}),
+        ("linucb", {"update_form": "deferred", "deferred_slots": 32}),
+    ],
+    ids=["egreedy", "linucb", "linucb-add", "linucb-deferred"],
+)
+def test_agrees_with_reference(name, options, horizon=10_000, dim=64):
     """Float32 JAX vs float64 NumPy at T = 10000, d = 64, cold and warm-started.
 
     Fed the reference's own history, the JAX learner makes the same decision on
@@ -245,9 +254,9 @@ def test_agrees_with_reference(name, horizon=10_000, dim=64):
         for p in (None, prior)
     ]
     priors = jax.tree.map(lambda v: jnp.stack([jnp.zeros_like(v), v]), prior)
-    bandit = bandits.make(name, K, dim)
-
-    actions, probs = forced_decisions(bandit, hp, key, contexts, refs, priors)
+    bandit = bandits.make(name, K, dim, **options)
+    refresh = min(256, bandit.max_refresh_every or 256)  # as make_run caps it
+    actions, probs = forced_decisions(bandit, hp, key, contexts, refs, priors, refresh)
     for ref, act, prob in zip(refs, actions, probs, strict=True):
         agree = act == ref.actions
         assert agree.mean() >= 0.999, f"agreement {agree.mean():.5f}"

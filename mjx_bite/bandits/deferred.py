@@ -1,0 +1,88 @@
+"""Deferred Sherman-Morrison: keep the rank-1 corrections, apply them in bulk.
+
+A chain of rank-1 downdates of one arm's inverse,
+A_j^-1 = A_{j-1}^-1 - s_j u_j u_j^T with u_j = A_{j-1}^-1 x_j and
+s_j = w_j / (1 + w_j x_j.u_j), sums exactly to
+A_now^-1 = A_0^-1 - sum_j s_j u_j u_j^T. So a learner can leave its [K, d', d']
+inverses untouched for M rounds, keep (u_j, s_j, arm_j) in a small buffer, and
+still compute every A_now^-1 x exactly:
+
+  A_now,a^-1 x = A_0,a^-1 x - sum_{j: arm_j = a} s_j u_j (u_j.x).
+
+Why: with the inverses written in place every round, a learner-step reads all K
+inverses (select) and then reads and writes the chosen one again (gather,
+downdate, scatter): on an H100 the step took as long as about 11 / 6 passes over
+the inverses (the README's table of rates). Deferred, a step reads the K
+inverses once plus the buffer (M * d' floats), and `flush` reads and writes them
+once every M rounds: (K + 2K / M) / K passes, 1.06 at K = 6, M = 32. The
+corrections are applied as one batched product per arm at full float32 precision.
+
+The buffer holds at most M corrections: whoever steps the learner must flush at
+least every M updates (the runner does, via `Bandit.max_refresh_every`).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+
+class Pending(NamedTuple):
+    """Corrections not yet applied to the inverses (M slots)."""
+
+    u: jax.Array  # [M, d'] float32 u_j = A^-1 x_j at the time of update j
+    scale: jax.Array  # [M] float32 s_j (0 in unused slots)
+    arm: jax.Array  # [M] int32 arm of update j
+    count: jax.Array  # [] int32 slots in use
+
+
+def empty(slots: int, width: int) -> Pending:
+    """An empty buffer of ``slots`` corrections of width d'."""
+    return Pending(
+        u=jnp.zeros((slots, width), jnp.float32),
+        scale=jnp.zeros((slots,), jnp.float32),
+        arm=jnp.zeros((slots,), jnp.int32),
+        count=jnp.zeros((), jnp.int32),
+    )
+
+
+def corrected_products(
+    stale: jax.Array, pending: Pending, x: jax.Array, num_arms: int
+) -> jax.Array:
+    """A_now,a^-1 x for every arm [K, d'] from A_0^-1 x ``stale`` [K, d']."""
+    exact = jax.lax.Precision.HIGHEST  # small products; never TF32
+    coef = pending.scale * jnp.dot(pending.u, x, precision=exact)  # [M] s_j (u_j.x)
+    owner = jax.nn.one_hot(pending.arm, num_arms, dtype=jnp.float32)  # [M, K]
+    return stale - jnp.einsum(
+        "mk,mi->ki", owner * coef[:, None], pending.u, precision=exact
+    )
+
+
+def push(
+    pending: Pending, u: jax.Array, x: jax.Array, arm: jax.Array, weight: jax.Array
+) -> Pending:
+    """Records the downdate of ``arm`` by weight * x x^T, with u = A_now^-1 x."""
+    scale = weight / (1.0 + weight * jnp.dot(x, u))
+    slot = pending.count
+    return Pending(
+        u=pending.u.at[slot].set(u),
+        scale=pending.scale.at[slot].set(scale),
+        arm=pending.arm.at[slot].set(jnp.asarray(arm, jnp.int32)),
+        count=slot + 1,
+    )
+
+
+def flush(a_inv: jax.Array, pending: Pending) -> tuple[jax.Array, Pending]:
+    """Applies every pending correction to a_inv [K, d', d']; empties the buffer."""
+    owner = jax.nn.one_hot(pending.arm, a_inv.shape[0], dtype=jnp.float32)
+    weighted = (owner * pending.scale[:, None]).T  # [K, M]
+    correction = jnp.einsum(
+        "km,mi,mj->kij",
+        weighted,
+        pending.u,
+        pending.u,
+        precision=jax.lax.Precision.HIGHEST,  # no TF32 on the inverses
+    )
+    return a_inv - correction, empty(*pending.u.shape)
