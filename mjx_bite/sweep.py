@@ -235,7 +235,7 @@ def run_grid(
         resume_dir = pathlib.Path(resume_dir)
         tag = content_hash(
             dict(
-                bandit=(bandit.name, bandit.num_arms, bandit.dim),
+                bandit=(bandit.name, bandit.num_arms, bandit.dim, bandit.options),
                 horizon=horizon,
                 checkpoints=tuple(checkpoints),
                 chunk=chunk,

@@ -80,6 +80,25 @@ def test_chunk_size_does_not_change_results(synthetic, tmp_path):
     np.testing.assert_array_equal(again.action_counts, chunked.action_counts)
 
 
+def test_resume_chunks_are_keyed_by_learner_options(synthetic, tmp_path):
+    """Finished chunks of one learner are not reused for the same grid under a
+    different static option (here: unweighted egreedy)."""
+    env, params = synthetic
+    grid = build_grid("egreedy", dict(epsilon=(0.3,)), num_seeds=4)
+    for weighted in (True, False):
+        run_grid(
+            bandits.make("egreedy", 6, 8, importance_weighted=weighted),
+            env,
+            params,
+            grid,
+            HORIZON,
+            checkpoints=CHECKPOINTS,
+            progress=False,
+            resume_dir=tmp_path,
+        )
+    assert len(list(tmp_path.glob("*_chunk*.npz"))) == 2
+
+
 def test_paired_seeds_share_streams(synthetic):
     """With alpha = 0 twice, two grid points with the same seed act identically."""
     env, params = synthetic

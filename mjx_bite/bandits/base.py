@@ -52,6 +52,8 @@ class Bandit(NamedTuple):
       max_refresh_every: None, or the most rounds the learner may go between
         refreshes (a buffer that `refresh` empties); the runner's refresh
         interval is capped at it.
+      options: the factory's static options as sorted (name, value) pairs; part
+        of every cache key that holds the learner's results.
     """
 
     name: str
@@ -63,6 +65,7 @@ class Bandit(NamedTuple):
     refresh: Callable[..., Any]
     theta: Callable[..., jax.Array]
     max_refresh_every: int | None = None
+    options: tuple[tuple[str, Any], ...] = ()
 
 
 def augment(x: jax.Array, bias: bool) -> jax.Array:

@@ -120,4 +120,10 @@ def make_egreedy(
     def theta(state: EGreedyState) -> jax.Array:
         return state.theta
 
-    return Bandit("egreedy", num_arms, dim, init, select, update, refresh, theta)
+    options = dict(
+        bias=bias, importance_weighted=importance_weighted, refactor=refactor
+    )
+    return Bandit(
+        "egreedy", num_arms, dim, init, select, update, refresh, theta,
+        options=tuple(sorted(options.items())),
+    )  # fmt: skip

@@ -156,7 +156,11 @@ def make_linucb(
             "kij,kj->ki", state.a_inv if a_inv is None else a_inv, state.b
         )
 
+    options = dict(bias=bias, refactor=refactor, update_form=update_form)
+    if is_deferred:
+        options["deferred_slots"] = deferred_slots
     return Bandit(
         "linucb", num_arms, dim, init, select, update, refresh, theta,
         max_refresh_every=deferred_slots if is_deferred else None,
+        options=tuple(sorted(options.items())),
     )  # fmt: skip
