@@ -154,7 +154,7 @@ def execute_sweep(
         if not base.warm_start:
             prior = None
         for name in cfg.algorithms:
-            bandit = bandits.make(
+            bandit = bandits.make_for_runner(
                 name, num_arms, dim, **_factory_options(name, base.options)
             )
             grid = build_grid(name, _hyper_axes(cfg), int(cfg.num_seeds), hyper_default)

@@ -263,7 +263,7 @@ def run_protocol(
     out = [None] * len(learners)
     for name in dict.fromkeys(lr.algorithm for lr in learners):
         idx = [g for g, lr in enumerate(learners) if lr.algorithm == name]
-        bandit = bandits.make(name, env.num_arms, dim)
+        bandit = bandits.make_for_runner(name, env.num_arms, dim)
         settings = np.asarray(
             [(learners[g].alpha, reg, learners[g].epsilon) for g in idx], np.float32
         )  # [G_a, 3]

@@ -146,7 +146,7 @@ def replay(
 def _compiled_replay(algorithm, num_rows, dim, num_arms, shuffle, options):
     """One jitted, vmapped runner per stream shape and structural choice, reused
     across replay calls (a new jax.jit per call would compile every time)."""
-    bandit = bandits.make(algorithm, num_arms, dim, **dict(options))
+    bandit = bandits.make_for_runner(algorithm, num_arms, dim, **dict(options))
     env = make_stream_env(num_rows, dim, num_arms, shuffle)
     run = make_run(bandit, env, num_rows, checkpoints=(num_rows,), record=True)
     return jax.jit(jax.vmap(run, in_axes=(None, 0, 0, None)))

@@ -50,8 +50,8 @@ def parse(argv: list[str]) -> argparse.Namespace:
     )  # fmt: skip
     p.add_argument(
         "--algorithms", default="linucb,egreedy",
-        help="names, or linucb:FORM to time one of linucb.UPDATE_FORMS "
-        "(e.g. linucb,linucb:add for a same-run A/B of the write-back)",
+        help="names (as sweeps make them), or linucb:FORM to time one of "
+        "linucb.UPDATE_FORMS (e.g. linucb:set,linucb:deferred for a same-run A/B)",
     )  # fmt: skip
     p.add_argument("--steps", type=int, default=64 if cpu else 256, help="rounds T")
     p.add_argument("--budget-gb", type=float, help="largest learner state to run")
@@ -98,7 +98,9 @@ def bench_jax(name: str, dim: int, num: int, steps: int, min_seconds: float):
     """(compile seconds, seconds per call of L learners x T rounds)."""
     env, params = make_synthetic(jax.random.key(0), dim, K, pool_size=1024)
     base, _, form = name.partition(":")
-    learner = bandits.make(base, K, dim, **({"update_form": form} if form else {}))
+    # as sweeps make it (LinUCB's update_form "auto"), unless linucb:FORM
+    options = {"update_form": form} if form else {}
+    learner = bandits.make_for_runner(base, K, dim, **options)
     run = runner.make_run(learner, env, steps, checkpoints=(steps,))
     hp = bandits.Hyper(
         **{k: jnp.full((num,), v, jnp.float32) for k, v in HYPER.items()}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 
 import numpy as np
@@ -44,6 +45,20 @@ def make(name: str, num_arms: int = 6, dim: int = 128, **options) -> Bandit:
     return ALGORITHMS[name][0](int(num_arms), int(dim), **options)
 
 
+def make_for_runner(name: str, num_arms: int = 6, dim: int = 128, **options) -> Bandit:
+    """``make`` for learners that `run.make_run` steps (sweeps, replay, protocol).
+
+    The runner refreshes as often as the learner needs (`Bandit.max_refresh_every`),
+    so LinUCB may use its faster write-back at large d (update_form="auto", see
+    linucb.py) unless ``options`` choose one. Code that calls `update` in its own
+    loop should use ``make``, whose learners need no refresh for correctness.
+    """
+    factory = ALGORITHMS[name][0] if name in ALGORITHMS else None
+    if factory is not None and "update_form" in inspect.signature(factory).parameters:
+        options.setdefault("update_form", "auto")
+    return make(name, num_arms, dim, **options)
+
+
 def uses(name: str) -> tuple[str, ...]:
     """The Hyper fields that algorithm `name` reads."""
     return ALGORITHMS[name][1]
@@ -79,6 +94,7 @@ __all__ = [
     "augment",
     "make",
     "make_egreedy",
+    "make_for_runner",
     "make_linucb",
     "prior_from_data",
     "uses",

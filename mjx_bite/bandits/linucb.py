@@ -28,7 +28,11 @@ class LinUCBState(NamedTuple):
     pending: deferred.Pending | None = None  # update_form="deferred" only
 
 
-UPDATE_FORMS = ("set", "add", "deferred")
+UPDATE_FORMS = ("auto", "set", "add", "deferred")
+# "auto" defers from this augmented width d' up. Learner-steps/s of deferred over
+# set on the 2-core CPU (bench_bandits, L = 64, T = 64, same run): 0.90x at d = 128,
+# 1.06x at 256, 1.32x at 512; 1.56x at d = 2048 (L = 4).
+DEFER_FROM_WIDTH = 256
 
 
 def make_linucb(
@@ -53,8 +57,11 @@ def make_linucb(
       dim: raw context width d.
       bias: prepend a constant-1 feature (as in the published system).
       refactor: also store A and re-factorise A^-1 from it at each refresh.
-      update_form: how the chosen arm's inverse is written back (same numbers,
-        different memory traffic): "set" gathers the old [d', d'] block,
+      update_form: how the chosen arm's inverse is written back (the same
+        learner up to float32 rounding, different memory traffic). "auto":
+        "deferred" for d' >= DEFER_FROM_WIDTH without refactor, else "set";
+        what `bandits.make_for_runner` (sweeps, replay, protocol) asks for.
+        "set" gathers the old [d', d'] block,
         downdates it and scatters it back; "add" scatter-adds the rank-1
         correction, which needs only u and x (`ridge.downdate_arm`);
         "deferred" leaves the inverses as they are for up to `deferred_slots`
@@ -72,6 +79,9 @@ def make_linucb(
         raise ValueError(
             f"update_form must be one of {UPDATE_FORMS}, got {update_form!r}"
         )
+    if update_form == "auto":
+        wide = dim + int(bias) >= DEFER_FROM_WIDTH
+        update_form = "deferred" if wide and not refactor else "set"
     if update_form == "deferred" and refactor:
         raise ValueError(
             "update_form='deferred' re-applies its corrections at every refresh; "

@@ -415,3 +415,16 @@ def test_prior_from_data_rejects(change, match):
     )
     with pytest.raises(ValueError, match=match):
         bandits.prior_from_data(**args, num_arms=6)
+
+
+def test_make_for_runner_picks_linucb_write_back_by_width():
+    """Runner-stepped LinUCB defers its write-back from d' = 256 on; ``make``
+    and explicit options keep theirs; egreedy has no such option."""
+    form = lambda b: dict(b.options).get("update_form")  # noqa: E731
+    assert form(bandits.make_for_runner("linucb", K, 128)) == "set"
+    wide = bandits.make_for_runner("linucb", K, 255)  # d' = 256 with the bias
+    assert form(wide) == "deferred" and wide.max_refresh_every == 32
+    assert form(bandits.make("linucb", K, 512)) == "set"
+    assert form(bandits.make_for_runner("linucb", K, 512, update_form="add")) == "add"
+    assert form(bandits.make_for_runner("linucb", K, 512, refactor=True)) == "set"
+    assert bandits.make_for_runner("egreedy", K, 512).max_refresh_every is None
