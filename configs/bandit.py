@@ -19,8 +19,15 @@ def get_config(variant: str = "linucb") -> config_dict.ConfigDict:
     cfg.horizon = 1000
     # Published tuning: alpha 0.05, epsilon 0 (greedy), lambda 1000 in the final study.
     cfg.hparams = config_dict.ConfigDict(dict(alpha=0.05, reg=1.0, epsilon=0.0))
+    # update_form (LinUCB only): "auto" | "set" | "add" | "deferred" (README, Numerics)
     cfg.options = config_dict.ConfigDict(
-        dict(bias=True, importance_weighted=True, refactor=False, refresh_every=256)
+        dict(
+            bias=True,
+            importance_weighted=True,
+            refactor=False,
+            refresh_every=256,
+            update_form="auto",
+        )
     )
     cfg.warm_start = False
     cfg.env = config_dict.ConfigDict(

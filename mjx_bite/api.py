@@ -108,6 +108,14 @@ def validate_sweep(cfg: ConfigDict) -> None:
         )
     hp = cfg.base.hparams
     bandits.validate_hyper(hp.alpha, hp.reg, hp.epsilon)
+    for name in cfg.algorithms:  # static options (e.g. update_form): no tracing
+        for d in dims:
+            bandits.make_for_runner(
+                name,
+                int(cfg.base.num_arms),
+                d,
+                **_factory_options(name, cfg.base.options),
+            )
     for name, values in _hyper_axes(cfg).items():
         bandits.validate_hyper(**{name: np.asarray(values, np.float64)})
 

@@ -39,6 +39,7 @@ def test_one_sim_everywhere_and_full_scale():
         ({"protocol.dim": 100}, "featurizer width"),
         ({"protocol.phases": (("durian", 3),)}, "durian|phases"),
         ({"sweep.axes.alpha": (-1.0,)}, "alpha"),
+        ({"sweep.base.options.update_form": "fused"}, "update_form"),
     ],
 )
 def test_bad_configs_fail_before_compute(changes, message):
