@@ -161,10 +161,10 @@ def make_linucb(
         return state._replace(a_inv=jax.vmap(ridge.invert_spd)(state.gram))
 
     def theta(state: LinUCBState) -> jax.Array:
-        a_inv = deferred.flush(state.a_inv, state.pending)[0] if is_deferred else None
-        return jnp.einsum(
-            "kij,kj->ki", state.a_inv if a_inv is None else a_inv, state.b
-        )
+        a_inv = state.a_inv
+        if is_deferred:  # with the buffered corrections applied
+            a_inv = deferred.flush(a_inv, state.pending)[0]
+        return jnp.einsum("kij,kj->ki", a_inv, state.b)
 
     options = dict(bias=bias, refactor=refactor, update_form=update_form)
     if is_deferred:

@@ -97,8 +97,8 @@ def downdate_arm(
     The correction needs only u and x, so adding it in place avoids gathering the
     old [d', d'] block out first. Used where u came from that one arm alone
     (egreedy): on the 2-core CPU its vmapped update ran 1.2-1.3x faster than
-    gather-and-set. LinUCB, whose select already reads every arm, gained nothing
-    there (0.9-1.1x at d = 128 / 512) and keeps ``downdate``.
+    gather-and-set. For LinUCB, whose select already reads every arm, it is the
+    update_form "add" (0.9-1.1x of "set" there at d = 128 / 512).
 
     Args:
       a_inv: [K, d', d'] inverses of every arm.

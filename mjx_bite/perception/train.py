@@ -12,7 +12,7 @@ On CPU, minibatches are stepped from Python rather than by ``lax.scan``: on
 XLA:CPU the convolutions inside a while loop ran ~6x slower (47 vs 8 ms per step
 of 32 crops measured on the 2-core CPU), and one dispatch per step is negligible.
 On an accelerator the opposite holds: a step of 32 crops is far shorter than its
-dispatch (an H100 spent 0.5-0.6 s per epoch of ~30 steps), so there one jitted
+dispatch (an H100 spent 0.5-0.6 s per epoch of 72 steps), so there one jitted
 ``lax.scan`` runs a whole epoch (one dispatch per epoch, the same steps and keys).
 """
 
