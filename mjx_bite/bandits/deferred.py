@@ -18,7 +18,8 @@ once every M rounds: (K + 2K / M) / K passes, 1.06 at K = 6, M = 32. The
 corrections are applied as one batched product per arm at full float32 precision.
 
 The buffer holds at most M corrections: whoever steps the learner must flush at
-least every M updates (the runner does, via `Bandit.max_refresh_every`).
+least every M updates (the runner does, via `Bandit.max_refresh_every`); one more
+update turns the learner's scores and estimates into NaN.
 """
 
 from __future__ import annotations
@@ -65,12 +66,17 @@ def push(
 ) -> Pending:
     """Records the downdate of ``arm`` by weight * x x^T, with u = A_now^-1 x."""
     scale = weight / (1.0 + weight * jnp.dot(x, u))
-    slot = pending.count
+    slots = pending.scale.shape[0]
+    # A full buffer (no refresh for M updates) must not drop a correction
+    # silently: the extra one goes into the last slot as NaN, which poisons every
+    # later score and theta, so the misuse shows.
+    scale = jnp.where(pending.count < slots, scale, jnp.nan)
+    slot = jnp.minimum(pending.count, slots - 1)
     return Pending(
         u=pending.u.at[slot].set(u),
         scale=pending.scale.at[slot].set(scale),
         arm=pending.arm.at[slot].set(jnp.asarray(arm, jnp.int32)),
-        count=slot + 1,
+        count=pending.count + 1,
     )
 
 

@@ -297,6 +297,20 @@ def test_linucb_update_forms_agree():
     assert learner("set").max_refresh_every is None
 
 
+def test_deferred_overflow_is_loud():
+    """A 25th update without refresh in a 24-slot buffer makes theta NaN instead
+    of silently dropping a correction; a refresh in time keeps it finite."""
+    hp = _hyper()
+    bandit = bandits.make("linucb", K, D, update_form="deferred", deferred_slots=24)
+    hist = _history(25)
+    assert np.isnan(np.asarray(bandit.theta(_feed(bandit, hp, hist)))).all()
+    head = tuple(h[:24] for h in hist)
+    state = bandit.refresh(_feed(bandit, hp, head), hp)
+    x, a, c, p = (h[24] for h in hist)
+    state = bandit.update(state, x, a, c, p, hp)
+    assert np.isfinite(np.asarray(bandit.theta(state))).all()
+
+
 @pytest.mark.parametrize(
     "kwargs,match",
     [
