@@ -263,17 +263,17 @@ def train_spanet(
         scan_epochs = jax.default_backend() != "cpu"
     for k_epoch in jax.random.split(k_train, cfg.epochs):
         k_perm, k_aug = jax.random.split(k_epoch)
-        perm = np.asarray(jax.random.permutation(k_perm, num))
+        perm = jax.random.permutation(k_perm, num)  # on the device
         batches = perm[: num_batches * batch_size].reshape(num_batches, batch_size)
-        epoch_loss = []
         aug_keys = jax.random.split(k_aug, num_batches)
-        if scan_epochs:
+        if scan_epochs:  # the order never leaves the device: no sync per epoch
             params, opt_state, epoch_loss = _epoch(
                 params, static, optimizer, weights, opt_state, aug_keys, data, tgt,
-                jnp.asarray(batches),
+                batches,
             )  # fmt: skip
         else:
-            for idx, k_step in zip(batches, aug_keys):  # one jitted step per batch
+            epoch_loss = []
+            for idx, k_step in zip(np.asarray(batches), aug_keys):  # a step a batch
                 params, opt_state, loss = _step(
                     params, static, optimizer, weights, opt_state, k_step, data, tgt,
                     idx,
