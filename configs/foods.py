@@ -21,7 +21,7 @@ figures alone (`--foods banana_unripe,banana_ripe`, 20 generations at
 population 8 with 8 instances): on 64 independent plate attempts per action
 its VS/TV/TA success went from 0.02/0.00/0.31 (hand-set) to 0.00/0.16/0.84
 (paper 0/0/0.83). The same run made banana_unripe worse (TV 0.14 -> 0.06
-against 0.27), so it was not kept. celery, honeydew and banana_unripe keep
+against 0.27), so it was not kept. celery and banana_unripe keep
 their hand-set values: physically sensible starting points (cutting pressures
 of 1-6 MPa for firm items, 0.15-0.8 MPa for soft ones; wet-surface plate
 friction 0.3-0.6; shaft shear set from the model's own VS holding threshold),
@@ -36,6 +36,15 @@ independent instances per cell its per-background MAE went from 0.162 to 0.125
 (VS90 0.03 -> 0.35; TV90 stays 0.00 against 0.43). The fit raised its plate
 friction to 0.92, above the 0.3-0.6 of a wet plate: read it as an effective
 parameter, not a measured one.
+bell_pepper, grape, honeydew and kiwi were refitted after revision 4 on CPU
+(`--foods bell_pepper,grape,kiwi,honeydew,apple,celery`, 15 generations at
+population 8 with 4 instances). On 24 independent instances per cell
+(`--config.seed=11`) their per-background MAE went from 0.340 / 0.367 / 0.288 /
+0.277 to 0.306 / 0.315 / 0.249 / 0.267; honeydew's values were hand-set before.
+The same run made apple (0.263 -> 0.275) and celery (0.273 -> 0.283) worse, so
+they keep their values. Over the six foods (committed values), the per-background
+MAE went from 0.303 to 0.280, and simulated isolated TA success
+still exceeds the robot's by 0.47 on average (0.54 before the refit).
 The GPU run (population 16, 8 instances per cell) is still to come. The other
 fits predate model revision 4, which moved the `wall` background's rim to the
 item's side away from the plate's centre (before, it stood wherever the
@@ -73,12 +82,12 @@ FOODS = {
         shape="box",
         half_size=(0.02, 0.008, 0.003),
         density=600.0,
-        friction=0.7206,
-        pen_pressure=2.448e06,
-        shaft_shear=1505.0,
-        bearing=7654.0,
-        support=0.1914,
-        damage_len=0.03588,
+        friction=0.3205,
+        pen_pressure=1.303e06,
+        shaft_shear=685.1,
+        bearing=5634.0,
+        support=0.05536,
+        damage_len=0.03223,
     ),
     "broccoli": dict(
         shape="ellipsoid",
@@ -150,23 +159,23 @@ FOODS = {
         shape="ellipsoid",
         half_size=(0.011, 0.009, 0.009),
         density=1080.0,
-        friction=0.4221,
-        pen_pressure=2.021e05,
-        shaft_shear=405.2,
-        bearing=2.213e05,
-        support=0.2099,
-        damage_len=0.002434,
+        friction=0.5727,
+        pen_pressure=2.260e05,
+        shaft_shear=303.3,
+        bearing=5.318e05,
+        support=0.1067,
+        damage_len=0.002899,
     ),
     "honeydew": dict(
         shape="box",
         half_size=(0.015, 0.013, 0.012),
         density=950.0,
-        friction=0.35,
-        pen_pressure=7.00e05,
-        shaft_shear=910.0,
-        bearing=7.00e04,
-        support=1.0,
-        damage_len=0.03,
+        friction=0.1184,
+        pen_pressure=9.731e05,
+        shaft_shear=1960.0,
+        bearing=1.551e05,
+        support=0.5042,
+        damage_len=0.0416,
     ),
     "kale": dict(
         shape="box",
@@ -183,12 +192,12 @@ FOODS = {
         shape="ellipsoid",
         half_size=(0.016, 0.014, 0.008),
         density=1040.0,
-        friction=0.3278,
-        pen_pressure=7.372e05,
-        shaft_shear=474.2,
-        bearing=3.639e04,
-        support=0.2561,
-        damage_len=0.08196,
+        friction=0.443,
+        pen_pressure=4.355e05,
+        shaft_shear=385.2,
+        bearing=1.214e05,
+        support=0.08008,
+        damage_len=0.07012,
     ),
     "lettuce": dict(
         shape="box",
