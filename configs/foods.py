@@ -36,15 +36,16 @@ independent instances per cell its per-background MAE went from 0.162 to 0.125
 (VS90 0.03 -> 0.35; TV90 stays 0.00 against 0.43). The fit raised its plate
 friction to 0.92, above the 0.3-0.6 of a wet plate: read it as an effective
 parameter, not a measured one.
-bell_pepper, grape, honeydew and kiwi were refitted after revision 4 on CPU
-(`--foods bell_pepper,grape,kiwi,honeydew,apple,celery`, 15 generations at
-population 8 with 4 instances). On 24 independent instances per cell
-(`--config.seed=11`) their per-background MAE went from 0.340 / 0.367 / 0.288 /
-0.277 to 0.306 / 0.315 / 0.249 / 0.267; honeydew's values were hand-set before.
-The same run made apple (0.263 -> 0.275) and celery (0.273 -> 0.283) worse, so
-they keep their values. Over the six foods (committed values), the per-background
-MAE went from 0.303 to 0.280, and simulated isolated TA success
-still exceeds the robot's by 0.47 on average (0.54 before the refit).
+grape and honeydew were refitted after revision 4 on CPU (`--foods
+bell_pepper,grape,kiwi,honeydew,apple,celery`, 15 generations at population 8
+with 4 instances; honeydew's values were hand-set before). On 24 independent
+instances per cell (`--config.seed=11`) their per-background MAE went from 0.367
+and 0.288 to 0.315 and 0.249. The run's other four fits were not kept: apple
+(0.263 -> 0.275) and celery (0.273 -> 0.283) got worse, and bell_pepper (0.340 ->
+0.306) and kiwi (0.277 -> 0.267) lost their best-pitch agreement with the robot
+(both fits put TA level with or above VS and TV). Over the six foods the
+per-background MAE went from 0.303 to 0.287; simulated isolated TA success still
+exceeds the robot's by 0.48 on average (0.54 before); best pitch stays right for 2 of 6.
 The GPU run (population 16, 8 instances per cell) is still to come. The other
 fits predate model revision 4, which moved the `wall` background's rim to the
 item's side away from the plate's centre (before, it stood wherever the
@@ -82,12 +83,12 @@ FOODS = {
         shape="box",
         half_size=(0.02, 0.008, 0.003),
         density=600.0,
-        friction=0.3205,
-        pen_pressure=1.303e06,
-        shaft_shear=685.1,
-        bearing=5634.0,
-        support=0.05536,
-        damage_len=0.03223,
+        friction=0.7206,
+        pen_pressure=2.448e06,
+        shaft_shear=1505.0,
+        bearing=7654.0,
+        support=0.1914,
+        damage_len=0.03588,
     ),
     "broccoli": dict(
         shape="ellipsoid",
@@ -192,12 +193,12 @@ FOODS = {
         shape="ellipsoid",
         half_size=(0.016, 0.014, 0.008),
         density=1040.0,
-        friction=0.443,
-        pen_pressure=4.355e05,
-        shaft_shear=385.2,
-        bearing=1.214e05,
-        support=0.08008,
-        damage_len=0.07012,
+        friction=0.3278,
+        pen_pressure=7.372e05,
+        shaft_shear=474.2,
+        bearing=3.639e04,
+        support=0.2561,
+        damage_len=0.08196,
     ),
     "lettuce": dict(
         shape="box",
