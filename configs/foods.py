@@ -46,6 +46,12 @@ and 0.288 to 0.315 and 0.249. The run's other four fits were not kept: apple
 (both fits put TA level with or above VS and TV). Over the six foods the
 per-background MAE went from 0.303 to 0.287; simulated isolated TA success still
 exceeds the robot's by 0.48 on average (0.54 before); best pitch stays right for 2 of 6.
+cherry_tomato, pineapple and spinach were refitted the same way (`--foods
+kale,spinach,cherry_tomato,pineapple`, 8 generations at population 8 with 4
+instances). On 24 independent instances per cell their per-background MAE went
+from 0.231 / 0.232 / 0.194 to 0.214 / 0.140 / 0.189, best pitch unchanged
+(pineapple TV0, pooled over backgrounds: 0.19 -> 0.75, robot 0.90); kale's fit
+was worse (0.224 -> 0.229) and is not kept.
 The GPU run (population 16, 8 instances per cell) is still to come. The other
 fits predate model revision 4, which moved the `wall` background's rim to the
 item's side away from the plate's centre (before, it stood wherever the
@@ -149,12 +155,12 @@ FOODS = {
         shape="ellipsoid",
         half_size=(0.012, 0.012, 0.011),
         density=1000.0,
-        friction=0.4439,
-        pen_pressure=7.133e05,
-        shaft_shear=741.1,
-        bearing=3.839e04,
-        support=1.392,
-        damage_len=0.001038,
+        friction=0.4088,
+        pen_pressure=8.012e05,
+        shaft_shear=382.3,
+        bearing=4.806e04,
+        support=1.771,
+        damage_len=0.002441,
     ),
     "grape": dict(
         shape="ellipsoid",
@@ -215,23 +221,23 @@ FOODS = {
         shape="box",
         half_size=(0.016, 0.012, 0.01),
         density=1000.0,
-        friction=0.4154,
-        pen_pressure=1.769e07,
-        shaft_shear=3677.0,
-        bearing=2.514e04,
-        support=0.3151,
-        damage_len=0.03798,
+        friction=0.7641,
+        pen_pressure=1.939e07,
+        shaft_shear=4949.0,
+        bearing=3.112e04,
+        support=0.1921,
+        damage_len=0.07689,
     ),
     "spinach": dict(
         shape="box",
         half_size=(0.02, 0.015, 0.0015),
         density=250.0,
-        friction=0.8409,
-        pen_pressure=1.249e05,
-        shaft_shear=21.49,
-        bearing=4.597e04,
-        support=0.3255,
-        damage_len=0.009476,
+        friction=0.9246,
+        pen_pressure=7.023e04,
+        shaft_shear=22.87,
+        bearing=7.458e04,
+        support=0.2836,
+        damage_len=0.006159,
     ),
     "strawberry": dict(
         shape="ellipsoid",
