@@ -17,6 +17,12 @@ kept all six runs below the per-food mean (0.215). Weight decay did not help.
 Doubling to 300 epochs is within noise: over all seven widths, 0.197 against
 0.197 on split seed 1 (every width below that split's food mean, 0.230) and 0.193
 against 0.203 on the default seed (food mean 0.206), so 150 stays.
+These numbers move with the food library, which sets the training targets: after
+the grape, honeydew, cherry_tomato, pineapple and spinach refits, the default
+seed put 1 of 7 widths below its food mean (nets 0.208-0.235 against 0.211) and
+split seed 1 put 6 of 7 below (0.207-0.240 against 0.237). At 8 instances x 1
+seed a held-out MAE has a standard error near 0.017, so the default scale
+cannot settle "below at every width"; the fidelity scale can.
 """
 
 import importlib.util
