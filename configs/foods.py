@@ -52,6 +52,10 @@ instances). On 24 independent instances per cell their per-background MAE went
 from 0.231 / 0.232 / 0.194 to 0.214 / 0.140 / 0.189, best pitch unchanged
 (pineapple TV0, pooled over backgrounds: 0.19 -> 0.75, robot 0.90); kale's fit
 was worse (0.224 -> 0.229) and is not kept.
+broccoli, cantaloupe, lettuce and strawberry were refitted the same way (11
+generations): per-background MAE on 24 independent instances per cell 0.220 /
+0.202 / 0.294 / 0.229 -> 0.205 / 0.165 / 0.290 / 0.224, best pitch right for all
+four before and after (the lettuce and strawberry gains are within noise).
 The GPU run (population 16, 8 instances per cell) is still to come. The other
 fits predate model revision 4, which moved the `wall` background's rim to the
 item's side away from the plate's centre (before, it stood wherever the
@@ -100,23 +104,23 @@ FOODS = {
         shape="ellipsoid",
         half_size=(0.018, 0.015, 0.014),
         density=380.0,
-        friction=0.1192,
-        pen_pressure=3.032e05,
-        shaft_shear=1479.0,
-        bearing=1.085e05,
-        support=1.115,
-        damage_len=0.04291,
+        friction=0.1109,
+        pen_pressure=3.917e05,
+        shaft_shear=2188.0,
+        bearing=9.166e04,
+        support=0.8336,
+        damage_len=0.04833,
     ),
     "cantaloupe": dict(
         shape="box",
         half_size=(0.015, 0.013, 0.012),
         density=940.0,
-        friction=0.3572,
-        pen_pressure=1.377e06,
-        shaft_shear=4546.0,
-        bearing=7.860e04,
-        support=2.682,
-        damage_len=0.09108,
+        friction=0.3239,
+        pen_pressure=2.119e06,
+        shaft_shear=5438.0,
+        bearing=2.031e05,
+        support=3.055,
+        damage_len=0.03418,
     ),
     "carrot": dict(
         shape="capsule",
@@ -210,12 +214,12 @@ FOODS = {
         shape="box",
         half_size=(0.025, 0.02, 0.002),
         density=250.0,
-        friction=0.1804,
-        pen_pressure=5.583e04,
-        shaft_shear=703.5,
-        bearing=1.016e04,
-        support=0.1101,
-        damage_len=0.001058,
+        friction=0.223,
+        pen_pressure=8.128e04,
+        shaft_shear=535.7,
+        bearing=1.438e04,
+        support=0.08422,
+        damage_len=0.001139,
     ),
     "pineapple": dict(
         shape="box",
@@ -243,12 +247,12 @@ FOODS = {
         shape="ellipsoid",
         half_size=(0.015, 0.013, 0.013),
         density=900.0,
-        friction=0.201,
-        pen_pressure=3.290e05,
-        shaft_shear=6520.0,
-        bearing=6.354e05,
-        support=1.287,
-        damage_len=0.09412,
+        friction=0.3647,
+        pen_pressure=3.108e05,
+        shaft_shear=5082.0,
+        bearing=9.239e05,
+        support=1.612,
+        damage_len=0.07986,
     ),
     # the paper's robot experiment (not in the real outcome file)
     "banana_unripe": dict(
