@@ -22,9 +22,9 @@ the grape, honeydew, cherry_tomato, pineapple and spinach refits, the default
 seed put 1 of 7 widths below its food mean (nets 0.208-0.235 against 0.211) and
 split seed 1 put 6 of 7 below (0.207-0.240 against 0.237); after the broccoli,
 cantaloupe, lettuce and strawberry refits the default seed again put 1 of 7
-below (0.196-0.222 against 0.216). At 8 instances x 1
-seed a held-out MAE has a standard error near 0.017, so the default scale
-cannot settle "below at every width"; the fidelity scale can.
+below (0.196-0.222 against 0.216). At 8 instances x 1 seed a held-out MAE has a
+standard error near 0.017, so the default scale cannot settle "below at every
+width"; the fidelity scale can.
 """
 
 import importlib.util
