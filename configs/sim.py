@@ -1,9 +1,9 @@
 """Simulation config: scene, instance/seed counts, chunking (`mjx-bite simulate`).
 
 CPU default: 8 instances x 1 noise seed per food and background (all 19 foods x
-3 backgrounds x 6 actions = 2736 attempts, about 4.5 minutes on 2 cores with
-split_shapes; fewer instances leave the featurizer too little to learn from:
-at 2 per cell its food probe falls to 0.2-0.5). Fidelity scale (GPU):
+3 backgrounds x 6 actions = 2736 attempts, 3-4 minutes from a cold compile cache
+on 2 cores with split_shapes; fewer instances leave the featurizer too little to
+learn from: at 2 per cell its food probe falls to 0.2-0.5). Fidelity scale (GPU):
 --config.num_instances=64 --config.num_seeds=4 --config.chunk_size=8192.
 """
 
