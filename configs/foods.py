@@ -20,12 +20,11 @@ per-background MAE against the real table on independent instances (the default
 figures alone (`--foods banana_unripe,banana_ripe`, 20 generations at
 population 8 with 8 instances): on 64 independent plate attempts per action
 its VS/TV/TA success went from 0.02/0.00/0.31 (hand-set) to 0.00/0.16/0.84
-(paper 0/0/0.83). The same run made banana_unripe worse (TV 0.14 -> 0.06
-against 0.27), so it was not kept. celery and banana_unripe keep
-their hand-set values: physically sensible starting points (cutting pressures
-of 1-6 MPa for firm items, 0.15-0.8 MPa for soft ones; wet-surface plate
-friction 0.3-0.6; shaft shear set from the model's own VS holding threshold),
-not fits.
+(paper 0/0/0.83). The same run made banana_unripe worse (TV 0.14 -> 0.06 against
+0.27), so it was not kept. banana_unripe keeps its hand-set values: physically
+sensible starting points (cutting pressures of 1-6 MPa for firm items, 0.15-0.8
+MPa for soft ones; wet-surface plate friction 0.3-0.6; shaft shear set from the
+model's own VS holding threshold), not fits.
 banana (the real-data food) was refitted after revision 4 on CPU (`--foods
 banana`, 17 generations at population 8 with 8 instances): on 24 independent
 instances per cell its per-background MAE went from 0.256 to 0.161 (TA isolated
@@ -56,11 +55,19 @@ broccoli, cantaloupe, lettuce and strawberry were refitted the same way (11
 generations): per-background MAE on 24 independent instances per cell 0.220 /
 0.202 / 0.294 / 0.229 -> 0.205 / 0.165 / 0.290 / 0.224, best pitch right for all
 four before and after (the lettuce and strawberry gains are within noise).
-The GPU run (population 16, 8 instances per cell) is still to come. The other
-fits predate model revision 4, which moved the `wall` background's rim to the
-item's side away from the plate's centre (before, it stood wherever the
-tilt pushed); on the default table that lowered simulated TA at the wall from
-0.74 to 0.55 (robot: 0.38) and the per-background MAE from 0.262 to 0.252.
+apple, bell_pepper, cauliflower, celery and kiwi were refitted the same way
+(`--foods apple,celery,bell_pepper,kale,kiwi,cauliflower`, 13 generations at
+population 8 with 6 instances): per-background MAE on 24 independent instances
+per cell 0.302 / 0.356 / 0.208 / 0.280 / 0.345 -> 0.265 / 0.339 / 0.202 / 0.251
+/ 0.318; bell_pepper's best pitch became right (VS), the others' did not change
+(apple and celery stay wrong: simulated TA still beats VS). Apple's fitted
+plate friction, 0.83, is an effective parameter, like carrot's. kale's fit was
+worse again (0.233 -> 0.238) and is not kept; celery is no longer hand-set.
+The GPU run (population 16, 8 instances per cell) is still to come. kale's and
+banana_ripe's fits predate model revision 4, which moved the `wall` background's
+rim to the item's side away from the plate's centre (before, it stood wherever
+the tilt pushed); on the default table that lowered simulated TA at the wall
+from 0.74 to 0.55 (robot: 0.38) and the per-background MAE from 0.262 to 0.252.
 scripts/calibrate.py fits them; scripts/apply_fit.py writes a fit in here.
 """
 
@@ -71,12 +78,12 @@ FOODS = {
         shape="box",
         half_size=(0.022, 0.0085, 0.01),
         density=840.0,
-        friction=0.993,
-        pen_pressure=4.614e05,
-        shaft_shear=1066.0,
-        bearing=9.667e04,
-        support=0.718,
-        damage_len=0.01461,
+        friction=0.8283,
+        pen_pressure=2.177e05,
+        shaft_shear=698.3,
+        bearing=1.304e05,
+        support=0.2259,
+        damage_len=0.008152,
     ),
     "banana": dict(
         shape="ellipsoid",
@@ -93,12 +100,12 @@ FOODS = {
         shape="box",
         half_size=(0.02, 0.008, 0.003),
         density=600.0,
-        friction=0.7206,
-        pen_pressure=2.448e06,
-        shaft_shear=1505.0,
-        bearing=7654.0,
-        support=0.1914,
-        damage_len=0.03588,
+        friction=0.2671,
+        pen_pressure=7.481e05,
+        shaft_shear=795.6,
+        bearing=8094.0,
+        support=0.1285,
+        damage_len=0.01909,
     ),
     "broccoli": dict(
         shape="ellipsoid",
@@ -137,23 +144,23 @@ FOODS = {
         shape="ellipsoid",
         half_size=(0.017, 0.015, 0.013),
         density=450.0,
-        friction=0.3267,
-        pen_pressure=6.474e05,
-        shaft_shear=906.4,
-        bearing=6.954e04,
-        support=0.282,
-        damage_len=0.03169,
+        friction=0.5344,
+        pen_pressure=8.944e05,
+        shaft_shear=410.3,
+        bearing=1.194e05,
+        support=0.3301,
+        damage_len=0.04929,
     ),
     "celery": dict(
         shape="box",
         half_size=(0.025, 0.007, 0.005),
         density=950.0,
-        friction=0.4,
-        pen_pressure=2.50e06,
-        shaft_shear=1740.0,
-        bearing=3.00e05,
-        support=1.0,
-        damage_len=0.04,
+        friction=0.5535,
+        pen_pressure=1.329e06,
+        shaft_shear=1184.0,
+        bearing=2.549e05,
+        support=0.0597,
+        damage_len=0.02457,
     ),
     "cherry_tomato": dict(
         shape="ellipsoid",
@@ -203,12 +210,12 @@ FOODS = {
         shape="ellipsoid",
         half_size=(0.016, 0.014, 0.008),
         density=1040.0,
-        friction=0.3278,
-        pen_pressure=7.372e05,
-        shaft_shear=474.2,
-        bearing=3.639e04,
-        support=0.2561,
-        damage_len=0.08196,
+        friction=0.2927,
+        pen_pressure=1.056e06,
+        shaft_shear=442.8,
+        bearing=2.387e04,
+        support=0.5169,
+        damage_len=0.06106,
     ),
     "lettuce": dict(
         shape="box",
