@@ -22,9 +22,20 @@ the grape, honeydew, cherry_tomato, pineapple and spinach refits, the default
 seed put 1 of 7 widths below its food mean (nets 0.208-0.235 against 0.211) and
 split seed 1 put 6 of 7 below (0.207-0.240 against 0.237); after the broccoli,
 cantaloupe, lettuce and strawberry refits the default seed again put 1 of 7
-below (0.196-0.222 against 0.216). At 8 instances x 1 seed a held-out MAE has a
-standard error near 0.017, so the default scale cannot settle "below at every
-width"; the fidelity scale can.
+below (0.196-0.222 against 0.216); after the apple, bell_pepper, cauliflower,
+celery and kiwi refits it put 3 of 7 below (0.220-0.258 against 0.245), and the
+ripe-banana baseline read 0.33 at d = 256 (8 of 24 attempts). At 8 instances x 1
+seed a held-out MAE has a standard error near 0.017, so the default scale cannot
+settle "below at every width". At 16 instances x 4 seeds
+(`scripts/bench_featurize.py --num-instances 16 --num-seeds 4`, 192 held-out
+instances, 4 seeds per target) the nets gave 0.200-0.220 against a food mean of
+0.201 (2 of 7 below: d = 32 and 64) and a (food, background) cell mean of 0.191;
+the widest ones came last (0.215 and 0.220 at 1024 and 2048): their held-out
+curves bottom out near 0.19 around epoch 60-90 and rise after. The ripe-banana
+baseline stayed <= 0.12 at every d, the probe 0.93-0.98. Early stopping on a
+validation share of the training instances (train.val_fraction = 0.15) did not
+help: 1 of 7 below at 16 x 4, 2 of 7 at the default scale (and a ripe-banana
+baseline of 0.46 at d = 2048), so it stays off.
 """
 
 import importlib.util
@@ -81,6 +92,7 @@ def get_config(variant: str | None = None) -> config_dict.ConfigDict:
             endpoint_weight=1.0,
             food_weight=2.0,
             clip_norm=1.0,
+            val_fraction=0.0,  # early-stopping share of training instances (0: off)
             channels=(16, 32, 32),
             hidden=256,
         )

@@ -137,6 +137,31 @@ def _weights_bytes(net: spanet.SpaNet) -> bytes:
     return buf.getvalue()
 
 
+def validation_rows(
+    spec, food: np.ndarray, train_rows: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Training rows split into (gradient rows, early-stopping rows), [N] bool each.
+
+    ``spec.train.val_fraction`` of each food's training instances (keyed by
+    ``spec.seed``, independent of the train/test split) pick the epoch; with 0
+    every training row takes gradient steps and no row is held for it.
+    """
+    fraction = float(spec.train.val_fraction)
+    if not 0.0 <= fraction < 1.0:
+        raise ValueError(f"train.val_fraction must be in [0, 1), got {fraction}")
+    none = np.zeros_like(train_rows)
+    if fraction == 0.0:
+        return train_rows, none
+    labels = train.split_instances(
+        jax.random.fold_in(jax.random.key(spec.seed), 2),
+        np.asarray(food),
+        train_rows,
+        fraction,
+    )
+    val_rows = train_rows & (labels == "test")
+    return train_rows & ~val_rows, val_rows
+
+
 def train_width(
     spec, dim, rgbd, targets, train_rows, heldout, render_key, cache, progress
 ) -> tuple:
@@ -165,15 +190,19 @@ def train_width(
             path.read_bytes(),
             True,
         )
-    sel = jax.tree.map(lambda a: a[train_rows], targets)
+    fit_rows, val_rows = validation_rows(spec, targets.food, train_rows)
+    sel = jax.tree.map(lambda a: a[fit_rows], targets)
     result = train.train_spanet(
         jax.random.fold_in(jax.random.key(spec.seed), dim),
         dim,
-        rgbd[train_rows],
+        rgbd[fit_rows],
         sel,
         spec.train,
         heldout,
         progress,
+        validation=(rgbd[val_rows], targets.success[val_rows])
+        if val_rows.any()
+        else None,
     )
     blob = _weights_bytes(result.net)
     if path is not None:

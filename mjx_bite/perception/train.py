@@ -46,6 +46,9 @@ class TrainConfig(NamedTuple):
     hidden: int = 256
     food_weight: float = 2.0  # weight of the food-identity term (0: plain SPANet)
     clip_norm: float = 1.0  # global gradient-norm clip (0: none)
+    # share of each food's training instances kept out of the gradient steps to
+    # pick the epoch whose weights are returned (early stopping; 0: the last)
+    val_fraction: float = 0.0
 
 
 class Targets(NamedTuple):
@@ -62,6 +65,8 @@ class TrainResult(NamedTuple):
     net: spanet.SpaNet
     train_loss: np.ndarray  # [epochs] float32 mean minibatch loss
     heldout_mae: np.ndarray  # [epochs] float32 success MAE on held-out crops
+    val_mae: np.ndarray  # [epochs] float32 success MAE on the validation crops
+    best_epoch: int  # 1-based epoch whose weights ``net`` holds
 
 
 def endpoint_targets(
@@ -212,6 +217,7 @@ def train_spanet(
     heldout: tuple[np.ndarray, np.ndarray] | None = None,
     progress: Callable[[int], None] | None = None,
     scan_epochs: bool | None = None,
+    validation: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> TrainResult:
     """Trains one network of feature width ``dim`` on training crops only.
 
@@ -221,10 +227,14 @@ def train_spanet(
       rgbd: [N_train, R, R, 4] float32 training crops.
       targets: Targets of the same N_train instances.
       cfg: training settings.
-      heldout: optional (rgbd [M, R, R, 4], success [M, 6]) for the curve.
+      heldout: optional (rgbd [M, R, R, 4], success [M, 6]) for the curve
+        only: it never selects anything.
       progress: optional callback called with 1 after every epoch.
       scan_epochs: run each epoch as one ``lax.scan`` program (same steps and
         keys; None: on accelerators, not on CPU; see the module docstring).
+      validation: optional (rgbd [V, R, R, 4], success [V, 6]) of instances
+        outside ``rgbd``: the weights of the epoch with the lowest success MAE
+        on them are returned (early stopping). None: the last epoch's.
 
     Returns:
       TrainResult with the trained network and per-epoch curves.
@@ -254,10 +264,14 @@ def train_spanet(
         jnp.asarray(targets.food, jnp.int32),
     )
     weights = (float(cfg.endpoint_weight), float(cfg.food_weight))
-    losses, maes = [], []
+    losses, maes, val_maes = [], [], []
     held = None  # moved to the device once, not every epoch
     if heldout is not None and len(heldout[0]):
         held = (jnp.asarray(heldout[0]), jnp.asarray(heldout[1], jnp.float32))
+    val = None
+    if validation is not None and len(validation[0]):
+        val = (jnp.asarray(validation[0]), jnp.asarray(validation[1], jnp.float32))
+    best_params, best_mae, best_epoch = params, np.inf, cfg.epochs
     num_batches = num // batch_size
     if scan_epochs is None:
         scan_epochs = jax.default_backend() != "cpu"
@@ -283,14 +297,31 @@ def train_spanet(
         losses.append(jnp.mean(epoch_loss))
         if held is not None:
             maes.append(_heldout_mae(params, static, *held))
+        if val is not None:
+            val_maes.append(_heldout_mae(params, static, *val))
+            # one host sync per epoch; the arrays are immutable, so keeping the
+            # reference is the snapshot
+            if float(val_maes[-1]) < best_mae:
+                best_params, best_mae = params, float(val_maes[-1])
+                best_epoch = len(val_maes)
         if progress is not None:
             progress(1)
+    if val is None:
+        best_params = params
+
+    def curve(values):
+        return (
+            np.asarray(jnp.stack(values), np.float32)
+            if values
+            else np.zeros(0, np.float32)
+        )
+
     return TrainResult(
-        net=eqx.combine(params, static),
-        train_loss=np.asarray(jnp.stack(losses), np.float32),
-        heldout_mae=np.asarray(jnp.stack(maes), np.float32)
-        if maes
-        else np.zeros(0, np.float32),
+        net=eqx.combine(best_params, static),
+        train_loss=curve(losses),
+        heldout_mae=curve(maes),
+        val_mae=curve(val_maes),
+        best_epoch=int(best_epoch),
     )
 
 

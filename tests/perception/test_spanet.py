@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_bite.perception import spanet, table, train
+from mjx_bite.perception import pipeline, spanet, table, train
 
 from .conftest import TINY_TRAIN
 
@@ -71,6 +71,52 @@ def test_endpoint_targets_known_answer():
         0.04,
     )
     np.testing.assert_allclose(ends, [[0.75, 0.0, -0.25, 0.0]], atol=1e-6)
+
+
+def test_early_stopping_returns_the_best_validation_epoch(key, tiny_table, tiny_crops):
+    """With validation crops, the returned weights are those of the epoch with
+    the lowest validation MAE, not the last epoch's."""
+    rgbd, centre = tiny_crops
+    tgt = _targets(tiny_table, centre)
+    fit = np.arange(len(rgbd)) % 3 != 0
+    sel = jax.tree.map(lambda a: a[fit], tgt)
+    # validation targets opposite to the training ones: fitting moves away from
+    # them, so an early epoch must win
+    val = (rgbd[fit], 1.0 - sel.success)
+    cfg = TINY_TRAIN._replace(epochs=6, learning_rate=0.05)
+    res = train.train_spanet(key, 4, rgbd[fit], sel, cfg, validation=val)
+    assert res.val_mae.shape == (cfg.epochs,)
+    assert res.best_epoch == int(np.argmin(res.val_mae)) + 1 < cfg.epochs
+    _, pred = train.apply_spanet(res.net, val[0], chunk_size=16)
+    np.testing.assert_allclose(
+        np.nanmean(np.abs(pred - val[1])), res.val_mae.min(), rtol=1e-4
+    )
+    last = train.train_spanet(key, 4, rgbd[fit], sel, cfg)
+    assert last.best_epoch == cfg.epochs and last.val_mae.shape == (0,)
+    _, pred_last = train.apply_spanet(last.net, val[0], chunk_size=16)
+    assert np.nanmean(np.abs(pred_last - val[1])) > res.val_mae.min() + 1e-3
+
+
+def test_validation_rows_split_training_rows_only(key):
+    food = np.repeat(np.arange(3), 8)
+    train_rows = np.arange(food.size) % 4 != 0
+    spec = pipeline.FeaturizerSpec(train=TINY_TRAIN._replace(val_fraction=0.34))
+    fit, val = pipeline.validation_rows(spec, food, train_rows)
+    assert not np.any(fit & val)
+    np.testing.assert_array_equal(fit | val, train_rows)
+    for f in range(3):
+        assert np.sum(val & (food == f)) == 2  # round(0.34 * 6)
+    fit0, val0 = pipeline.validation_rows(
+        spec._replace(train=TINY_TRAIN), food, train_rows
+    )
+    np.testing.assert_array_equal(fit0, train_rows)
+    assert not val0.any()
+    with pytest.raises(ValueError, match="val_fraction"):
+        pipeline.validation_rows(
+            spec._replace(train=TINY_TRAIN._replace(val_fraction=1.0)),
+            food,
+            train_rows,
+        )
 
 
 def test_split_excludes_unseen(key):
