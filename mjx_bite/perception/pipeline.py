@@ -69,6 +69,10 @@ def validate(spec: FeaturizerSpec, table: OutcomeTable) -> np.ndarray:
         raise ValueError("every food is unseen: nothing to train on")
     if spec.render_chunk < 1:
         raise ValueError(f"render_chunk must be >= 1, got {spec.render_chunk}")
+    if not 0.0 <= spec.train.val_fraction < 1.0:
+        raise ValueError(
+            f"train.val_fraction must be in [0, 1), got {spec.train.val_fraction}"
+        )
     return seen
 
 
@@ -147,7 +151,7 @@ def validation_rows(
     every training row takes gradient steps and no row is held for it.
     """
     fraction = float(spec.train.val_fraction)
-    if not 0.0 <= fraction < 1.0:
+    if not 0.0 <= fraction < 1.0:  # also checked by validate, before any render
         raise ValueError(f"train.val_fraction must be in [0, 1), got {fraction}")
     none = np.zeros_like(train_rows)
     if fraction == 0.0:

@@ -8,7 +8,7 @@ import pytest
 
 from mjx_bite.perception import contexts, pipeline
 
-from .conftest import tiny_spec
+from .conftest import TINY_TRAIN, tiny_spec
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 
@@ -137,6 +137,9 @@ def test_bad_spec(tiny_table):
         pipeline.validate(tiny_spec(unseen=tiny_table.food_names), tiny_table)
     with pytest.raises(ValueError, match="dims"):
         pipeline.validate(tiny_spec(dims=(0,)), tiny_table)
+    with pytest.raises(ValueError, match="val_fraction"):
+        bad = TINY_TRAIN._replace(val_fraction=-0.1)
+        pipeline.validate(tiny_spec(train=bad), tiny_table)
 
 
 def _config(variant=None):
