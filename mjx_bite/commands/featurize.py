@@ -53,7 +53,7 @@ def spec_from_config(config) -> pipeline.FeaturizerSpec:
             endpoint_weight=float(t.endpoint_weight),
             food_weight=float(t.food_weight),
             clip_norm=float(t.clip_norm),
-            val_fraction=float(t.get("val_fraction", 0.0)),
+            val_fraction=float(t.val_fraction),
             channels=tuple(int(c) for c in t.channels),
             hidden=int(t.hidden),
         ),

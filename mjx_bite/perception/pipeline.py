@@ -69,10 +69,7 @@ def validate(spec: FeaturizerSpec, table: OutcomeTable) -> np.ndarray:
         raise ValueError("every food is unseen: nothing to train on")
     if spec.render_chunk < 1:
         raise ValueError(f"render_chunk must be >= 1, got {spec.render_chunk}")
-    if not 0.0 <= spec.train.val_fraction < 1.0:
-        raise ValueError(
-            f"train.val_fraction must be in [0, 1), got {spec.train.val_fraction}"
-        )
+    _val_fraction(spec)
     return seen
 
 
@@ -141,6 +138,14 @@ def _weights_bytes(net: spanet.SpaNet) -> bytes:
     return buf.getvalue()
 
 
+def _val_fraction(spec) -> float:
+    """spec.train.val_fraction, checked to lie in [0, 1)."""
+    fraction = float(spec.train.val_fraction)
+    if not 0.0 <= fraction < 1.0:
+        raise ValueError(f"train.val_fraction must be in [0, 1), got {fraction}")
+    return fraction
+
+
 def validation_rows(
     spec, food: np.ndarray, train_rows: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -150,12 +155,9 @@ def validation_rows(
     ``spec.seed``, independent of the train/test split) pick the epoch; with 0
     every training row takes gradient steps and no row is held for it.
     """
-    fraction = float(spec.train.val_fraction)
-    if not 0.0 <= fraction < 1.0:  # also checked by validate, before any render
-        raise ValueError(f"train.val_fraction must be in [0, 1), got {fraction}")
-    none = np.zeros_like(train_rows)
+    fraction = _val_fraction(spec)
     if fraction == 0.0:
-        return train_rows, none
+        return train_rows, np.zeros_like(train_rows)
     labels = train.split_instances(
         jax.random.fold_in(jax.random.key(spec.seed), 2),
         np.asarray(food),

@@ -271,7 +271,8 @@ def train_spanet(
     val = None
     if validation is not None and len(validation[0]):
         val = (jnp.asarray(validation[0]), jnp.asarray(validation[1], jnp.float32))
-    best_params, best_mae, best_epoch = params, np.inf, cfg.epochs
+    # None until a finite validation MAE is seen: then the last epoch's weights
+    best_params, best_mae, best_epoch = None, np.inf, cfg.epochs
     num_batches = num // batch_size
     if scan_epochs is None:
         scan_epochs = jax.default_backend() != "cpu"
@@ -306,7 +307,7 @@ def train_spanet(
                 best_epoch = len(val_maes)
         if progress is not None:
             progress(1)
-    if val is None:
+    if best_params is None:
         best_params = params
 
     def curve(values):
