@@ -54,6 +54,7 @@ def spec_from_config(config) -> pipeline.FeaturizerSpec:
             food_weight=float(t.food_weight),
             clip_norm=float(t.clip_norm),
             val_fraction=float(t.val_fraction),
+            dropout=float(t.dropout),
             channels=tuple(int(c) for c in t.channels),
             hidden=int(t.hidden),
         ),

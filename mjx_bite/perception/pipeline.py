@@ -70,6 +70,7 @@ def validate(spec: FeaturizerSpec, table: OutcomeTable) -> np.ndarray:
     if spec.render_chunk < 1:
         raise ValueError(f"render_chunk must be >= 1, got {spec.render_chunk}")
     _val_fraction(spec)
+    train.check_config(spec.train)
     return seen
 
 

@@ -6,7 +6,9 @@ crop units. The loss is the binary cross-entropy of the success logits against
 those (soft) rates plus ``endpoint_weight`` times the squared endpoint error,
 taken over the better of the two endpoint orders (the axis has no direction),
 plus ``food_weight`` times the cross-entropy of the food-identity head (see
-spanet.py; only the training loss reads that head).
+spanet.py; only the training loss reads that head). With ``dropout`` > 0 both
+heads read the features through inverted dropout during training; applying a
+network never drops anything.
 A width d costs one jitted training-step program whatever the epoch count.
 On CPU, minibatches are stepped from Python rather than by ``lax.scan``: on
 XLA:CPU the convolutions inside a while loop ran ~6x slower (47 vs 8 ms per step
@@ -49,6 +51,7 @@ class TrainConfig(NamedTuple):
     # share of each food's training instances kept out of the gradient steps to
     # pick the epoch whose weights are returned (early stopping; 0: the last)
     val_fraction: float = 0.0
+    dropout: float = 0.0  # training-time dropout on the d features (0: none)
 
 
 class Targets(NamedTuple):
@@ -67,6 +70,14 @@ class TrainResult(NamedTuple):
     heldout_mae: np.ndarray  # [epochs] float32 success MAE on held-out crops
     val_mae: np.ndarray  # [epochs] float32 success MAE on the validation crops
     best_epoch: int  # 1-based epoch whose weights ``net`` holds
+
+
+def check_config(cfg: TrainConfig) -> None:
+    """Raises ValueError naming the first bad training setting."""
+    if cfg.epochs < 1 or cfg.batch_size < 1:
+        raise ValueError(f"epochs and batch_size must be >= 1, got {cfg}")
+    if not 0.0 <= cfg.dropout < 1.0:
+        raise ValueError(f"train.dropout must be in [0, 1), got {cfg.dropout}")
 
 
 def endpoint_targets(
@@ -127,25 +138,46 @@ def _optimizer(
     return optax.adam(schedule)
 
 
-def _loss(params, static, rgbd, targets: Targets, weights: tuple[float, float]):
+class _LossSettings(NamedTuple):
+    """Static loss settings (hashable: part of the step program)."""
+
+    endpoint_weight: float
+    food_weight: float
+    dropout: float  # share of features zeroed before the heads (0: none)
+
+
+def dropout(key: jax.Array, feats: jax.Array, rate: float) -> jax.Array:
+    """Inverted dropout: zeroes each entry with probability ``rate`` (static) and
+    scales the rest by 1 / (1 - rate), so the expectation is ``feats``."""
+    if rate <= 0:
+        return feats
+    keep = jax.random.bernoulli(key, 1.0 - rate, feats.shape)
+    return jnp.where(keep, feats / (1.0 - rate), 0.0)
+
+
+def _loss(params, static, key, rgbd, targets: Targets, settings: _LossSettings):
     net = eqx.combine(params, static)
-    out = spanet.predict(net, rgbd)
+    # dropout on the d features the heads read, in training only: the features
+    # the bandits see are the whole, unscaled layer
+    feats = dropout(key, jax.vmap(net.features)(rgbd), settings.dropout)
+    out = jax.vmap(net.head)(feats)
+    logits, endpoints = out[:, : spanet.NUM_ACTIONS], out[:, spanet.NUM_ACTIONS :]
     # NaN rates (no valid seed) carry no target
     known = ~jnp.isnan(targets.success)
     rate = jnp.where(known, targets.success, 0.5)
-    bce = optax.sigmoid_binary_cross_entropy(out.success_logits, rate)
+    bce = optax.sigmoid_binary_cross_entropy(logits, rate)
     bce = jnp.where(known, bce, 0.0)
-    pred = out.endpoints.reshape(-1, 2, 2)
+    pred = endpoints.reshape(-1, 2, 2)
     true = targets.endpoints.reshape(-1, 2, 2)
     direct = jnp.sum(jnp.square(pred - true), axis=(1, 2))
     swapped = jnp.sum(jnp.square(pred - true[:, ::-1]), axis=(1, 2))
     ends = jnp.minimum(direct, swapped)
-    loss = jnp.mean(jnp.sum(bce, -1)) + weights[0] * jnp.mean(ends)
-    if out.food_logits.shape[-1] > 0:
+    loss = jnp.mean(jnp.sum(bce, -1)) + settings.endpoint_weight * jnp.mean(ends)
+    if net.food_head is not None:
         ce = optax.softmax_cross_entropy_with_integer_labels(
-            out.food_logits, targets.food
+            jax.vmap(net.food_head)(feats), targets.food
         )
-        loss = loss + weights[1] * jnp.mean(ce)
+        loss = loss + settings.food_weight * jnp.mean(ce)
     return loss
 
 
@@ -166,15 +198,20 @@ def _augment(key: jax.Array, rgbd: jax.Array, endpoints: jax.Array):
     return rgbd, pts.reshape(4)
 
 
-def _step_body(params, static, optimizer, weights, opt_state, key, data, targets, idx):
+def _step_body(params, static, optimizer, settings, opt_state, key, data, targets, idx):
     # The minibatch is gathered here, from the whole training set on the device,
     # so a step is one dispatch that sends only idx [B].
     rgbd = data[idx]
     targets = jax.tree.map(lambda a: a[idx], targets)
-    keys = jax.random.split(key, rgbd.shape[0])
+    # the dropout key is split off only when used, so dropout 0 trains exactly
+    # the networks it did before dropout existed
+    k_aug, k_drop = jax.random.split(key) if settings.dropout > 0 else (key, key)
+    keys = jax.random.split(k_aug, rgbd.shape[0])
     rgbd, ends = jax.vmap(_augment)(keys, rgbd, targets.endpoints)
     targets = targets._replace(endpoints=ends)
-    loss, grads = jax.value_and_grad(_loss)(params, static, rgbd, targets, weights)
+    loss, grads = jax.value_and_grad(_loss)(
+        params, static, k_drop, rgbd, targets, settings
+    )
     with jax.numpy_dtype_promotion("standard"):  # optax mixes int32 counts in
         updates, opt_state = optimizer.update(grads, opt_state, params)
     return optax.apply_updates(params, updates), opt_state, loss
@@ -184,14 +221,16 @@ _step = jax.jit(_step_body, static_argnums=(1, 2, 3))
 
 
 @functools.partial(jax.jit, static_argnums=(1, 2, 3))
-def _epoch(params, static, optimizer, weights, opt_state, keys, data, targets, batches):
+def _epoch(
+    params, static, optimizer, settings, opt_state, keys, data, targets, batches
+):
     """All of an epoch's steps in one program: keys [S], batches [S, B] int."""
 
     def body(carry, xs):
         params, opt_state = carry
         key, idx = xs
         params, opt_state, loss = _step_body(
-            params, static, optimizer, weights, opt_state, key, data, targets, idx
+            params, static, optimizer, settings, opt_state, key, data, targets, idx
         )
         return (params, opt_state), loss
 
@@ -242,8 +281,7 @@ def train_spanet(
     num = int(rgbd.shape[0])
     if num < 1:
         raise ValueError("no training crops (every food unseen or no instances)")
-    if cfg.epochs < 1 or cfg.batch_size < 1:
-        raise ValueError(f"epochs and batch_size must be >= 1, got {cfg}")
+    check_config(cfg)
     k_init, k_train = jax.random.split(key)
     num_foods = int(np.max(targets.food)) + 1 if cfg.food_weight > 0 else 0
     net = spanet.SpaNet(
@@ -263,7 +301,9 @@ def train_spanet(
         jnp.asarray(targets.endpoints, jnp.float32),
         jnp.asarray(targets.food, jnp.int32),
     )
-    weights = (float(cfg.endpoint_weight), float(cfg.food_weight))
+    settings = _LossSettings(
+        float(cfg.endpoint_weight), float(cfg.food_weight), float(cfg.dropout)
+    )
     losses, maes, val_maes = [], [], []
     held = None  # moved to the device once, not every epoch
     if heldout is not None and len(heldout[0]):
@@ -283,14 +323,14 @@ def train_spanet(
         aug_keys = jax.random.split(k_aug, num_batches)
         if scan_epochs:  # the order never leaves the device: no sync per epoch
             params, opt_state, epoch_loss = _epoch(
-                params, static, optimizer, weights, opt_state, aug_keys, data, tgt,
+                params, static, optimizer, settings, opt_state, aug_keys, data, tgt,
                 batches,
             )  # fmt: skip
         else:
             epoch_loss = []
             for idx, k_step in zip(np.asarray(batches), aug_keys):  # a step a batch
                 params, opt_state, loss = _step(
-                    params, static, optimizer, weights, opt_state, k_step, data, tgt,
+                    params, static, optimizer, settings, opt_state, k_step, data, tgt,
                     idx,
                 )  # fmt: skip
                 epoch_loss.append(loss)

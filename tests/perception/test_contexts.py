@@ -140,6 +140,10 @@ def test_bad_spec(tiny_table):
     with pytest.raises(ValueError, match="val_fraction"):
         bad = TINY_TRAIN._replace(val_fraction=-0.1)
         pipeline.validate(tiny_spec(train=bad), tiny_table)
+    with pytest.raises(ValueError, match="dropout"):
+        pipeline.validate(
+            tiny_spec(train=TINY_TRAIN._replace(dropout=-0.5)), tiny_table
+        )
 
 
 def _config(variant=None):

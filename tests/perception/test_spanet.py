@@ -97,6 +97,29 @@ def test_early_stopping_returns_the_best_validation_epoch(key, tiny_table, tiny_
     assert np.nanmean(np.abs(pred_last - val[1])) > res.val_mae.min() + 1e-3
 
 
+def test_dropout_keeps_the_expectation(key):
+    feats = jnp.linspace(0.0, 2.0, 64)[None].repeat(4096, 0)
+    dropped = train.dropout(key, feats, 0.5)
+    zeroed = float(jnp.mean(dropped == 0.0))
+    assert abs(zeroed - 0.5) < 0.02
+    np.testing.assert_allclose(jnp.mean(dropped, 0), feats[0], atol=0.1)
+    assert train.dropout(key, feats, 0.0) is feats
+
+
+def test_dropout_trains_another_network_deterministically(key, tiny_table, tiny_crops):
+    rgbd, centre = tiny_crops
+    tgt = _targets(tiny_table, centre)
+    cfg = TINY_TRAIN._replace(dropout=0.5)
+    runs = [train.train_spanet(key, 4, rgbd, tgt, c) for c in (cfg, cfg, TINY_TRAIN)]
+    same = jax.tree.leaves(runs[0].net), jax.tree.leaves(runs[1].net)
+    for a, b in zip(*same, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(runs[0].train_loss, runs[1].train_loss)
+    assert not np.allclose(runs[0].train_loss, runs[2].train_loss)
+    with pytest.raises(ValueError, match="dropout"):
+        train.train_spanet(key, 4, rgbd, tgt, TINY_TRAIN._replace(dropout=1.0))
+
+
 def test_validation_rows_split_training_rows_only(key):
     food = np.repeat(np.arange(3), 8)
     train_rows = np.arange(food.size) % 4 != 0
