@@ -46,7 +46,8 @@ seven widths below the food mean (0.185-0.194 against 0.200) where none put six
 <= 0.04 and a probe >= 0.90. At 16 x 4 on CPU the mean over widths fell from
 0.208 to 0.203 (2 of 7 below either way); at the default 8 x 1 it was 0.243
 either way (3 of 7 below), while the ripe-banana baseline's worst width fell
-from 0.33 to 0.17. Scaling the heads' Adam step by 64 / d (as maximal-update
+from 0.33 to 0.17; on split seed 1 at 8 x 1 it was 0.270 against 0.268 (1 and 2
+of 7 below). Scaling the heads' Adam step by 64 / d (as maximal-update
 parametrisation does for the output layer) did not help at 16 x 4 (0.209), so it
 was not kept.
 """
