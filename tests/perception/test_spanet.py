@@ -98,7 +98,7 @@ def test_early_stopping_returns_the_best_validation_epoch(key, tiny_table, tiny_
 
 
 def test_dropout_keeps_the_expectation(key):
-    feats = jnp.linspace(0.0, 2.0, 64)[None].repeat(4096, 0)
+    feats = jnp.linspace(0.5, 2.0, 64)[None].repeat(4096, 0)
     dropped = train.dropout(key, feats, 0.5)
     zeroed = float(jnp.mean(dropped == 0.0))
     assert abs(zeroed - 0.5) < 0.02
