@@ -63,6 +63,13 @@ per cell 0.302 / 0.356 / 0.208 / 0.280 / 0.345 -> 0.265 / 0.339 / 0.202 / 0.251
 (apple and celery stay wrong: simulated TA still beats VS). Apple's fitted
 plate friction, 0.83, is an effective parameter, like carrot's. kale's fit was
 worse again (0.233 -> 0.238) and is not kept; celery is no longer hand-set.
+This library at the fidelity scale (64 instances x 4 seeds per cell, 87,552
+rollouts, 0 NaN; `mjx-bite simulate --config.num_instances=64
+--config.num_seeds=4`, then scripts/sim_report.py): pooled MAE 0.174 (target
+0.10), per-background MAE 0.226, best pitch right for 11 of 16 (apple, celery,
+grape, honeydew and spinach wrong), banana TA isolated / wall 0.30 / 0.49,
+banana_ripe VS / TV / TA 0.04 / 0.11 / 0.82, banana_unripe 0.54 / 0.20 / 0.46
+(paper 0.33 / 0.27 / 0.30).
 The GPU run (population 16, 8 instances per cell) is still to come. kale's and
 banana_ripe's fits predate model revision 4, which moved the `wall` background's
 rim to the item's side away from the plate's centre (before, it stood wherever
