@@ -11,8 +11,13 @@ from mjx_bite import outcomes, sim
 
 @pytest.mark.slow
 def test_halving_dt_changes_pooled_success_little(library, sim_params):
-    """Same instances and noise keys at dt = 2 ms and 1 ms (common random numbers)."""
-    rates = []
+    """Same instances and noise keys at dt = 2 ms and 1 ms (common random numbers).
+
+    Beyond the pooled rate, each pitch's rate and the share of attempts whose
+    outcome flips are checked: at dt = 4.5 ms the pooled rate moved by 0.006 but
+    11% of attempts flipped, nearly all TV and TA (1 ms: 1.5%).
+    """
+    rates, tables = [], []
     for dt in (0.002, 0.001):
         spec = outcomes.TableSpec(
             scene=sim.SceneSpec(dt=dt),
@@ -24,7 +29,12 @@ def test_halving_dt_changes_pooled_success_little(library, sim_params):
         table, _, _ = outcomes.build_table(spec, library, sim_params, chunk_size=128)
         assert table.valid.all()
         rates.append(table.success.mean())
+        tables.append(np.asarray(table.success[..., 0]).reshape(-1, 3, 2))  # one seed
     assert abs(rates[0] - rates[1]) <= 0.05, rates
+    per_pitch = [t.mean(axis=(0, 2)) for t in tables]  # VS, TV, TA
+    np.testing.assert_allclose(per_pitch[0], per_pitch[1], atol=0.05)
+    flipped = np.mean(tables[0] != tables[1])
+    assert flipped <= 0.05, flipped
 
 
 @pytest.mark.slow
