@@ -114,9 +114,8 @@ class SpaNet(eqx.Module):
         h = jax.nn.relu(self.dense1(h.reshape(-1)))
         return jax.nn.relu(self.dense2(h))
 
-    def __call__(self, rgbd: jax.Array) -> SpaNetOutput:
-        """Features and head outputs of one crop rgbd [R, R, 4]."""
-        feats = self.features(rgbd)
+    def heads(self, feats: jax.Array) -> SpaNetOutput:
+        """Head outputs read from features [d] (training feeds them dropped out)."""
         out = self.head(feats)
         food = (
             self.food_head(feats)
@@ -124,6 +123,10 @@ class SpaNet(eqx.Module):
             else jnp.zeros(0, jnp.float32)
         )
         return SpaNetOutput(feats, out[:NUM_ACTIONS], out[NUM_ACTIONS:], food)
+
+    def __call__(self, rgbd: jax.Array) -> SpaNetOutput:
+        """Features and head outputs of one crop rgbd [R, R, 4]."""
+        return self.heads(self.features(rgbd))
 
 
 def with_input_stats(net: SpaNet, mean: jax.Array, std: jax.Array) -> SpaNet:

@@ -160,22 +160,21 @@ def _loss(params, static, key, rgbd, targets: Targets, settings: _LossSettings):
     # dropout on the d features the heads read, in training only: the features
     # the bandits see are the whole, unscaled layer
     feats = dropout(key, jax.vmap(net.features)(rgbd), settings.dropout)
-    out = jax.vmap(net.head)(feats)
-    logits, endpoints = out[:, : spanet.NUM_ACTIONS], out[:, spanet.NUM_ACTIONS :]
+    out = jax.vmap(net.heads)(feats)
     # NaN rates (no valid seed) carry no target
     known = ~jnp.isnan(targets.success)
     rate = jnp.where(known, targets.success, 0.5)
-    bce = optax.sigmoid_binary_cross_entropy(logits, rate)
+    bce = optax.sigmoid_binary_cross_entropy(out.success_logits, rate)
     bce = jnp.where(known, bce, 0.0)
-    pred = endpoints.reshape(-1, 2, 2)
+    pred = out.endpoints.reshape(-1, 2, 2)
     true = targets.endpoints.reshape(-1, 2, 2)
     direct = jnp.sum(jnp.square(pred - true), axis=(1, 2))
     swapped = jnp.sum(jnp.square(pred - true[:, ::-1]), axis=(1, 2))
     ends = jnp.minimum(direct, swapped)
     loss = jnp.mean(jnp.sum(bce, -1)) + settings.endpoint_weight * jnp.mean(ends)
-    if net.food_head is not None:
+    if out.food_logits.shape[-1] > 0:
         ce = optax.softmax_cross_entropy_with_integer_labels(
-            jax.vmap(net.food_head)(feats), targets.food
+            out.food_logits, targets.food
         )
         loss = loss + settings.food_weight * jnp.mean(ce)
     return loss
