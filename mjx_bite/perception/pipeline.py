@@ -69,7 +69,6 @@ def validate(spec: FeaturizerSpec, table: OutcomeTable) -> np.ndarray:
         raise ValueError("every food is unseen: nothing to train on")
     if spec.render_chunk < 1:
         raise ValueError(f"render_chunk must be >= 1, got {spec.render_chunk}")
-    _val_fraction(spec)
     train.check_config(spec.train)
     return seen
 
@@ -139,14 +138,6 @@ def _weights_bytes(net: spanet.SpaNet) -> bytes:
     return buf.getvalue()
 
 
-def _val_fraction(spec) -> float:
-    """spec.train.val_fraction, checked to lie in [0, 1)."""
-    fraction = float(spec.train.val_fraction)
-    if not 0.0 <= fraction < 1.0:
-        raise ValueError(f"train.val_fraction must be in [0, 1), got {fraction}")
-    return fraction
-
-
 def validation_rows(
     spec, food: np.ndarray, train_rows: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -156,7 +147,8 @@ def validation_rows(
     ``spec.seed``, independent of the train/test split) pick the epoch; with 0
     every training row takes gradient steps and no row is held for it.
     """
-    fraction = _val_fraction(spec)
+    train.check_config(spec.train)
+    fraction = float(spec.train.val_fraction)
     if fraction == 0.0:
         return train_rows, np.zeros_like(train_rows)
     labels = train.split_instances(

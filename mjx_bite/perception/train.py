@@ -78,6 +78,10 @@ def check_config(cfg: TrainConfig) -> None:
         raise ValueError(f"epochs and batch_size must be >= 1, got {cfg}")
     if not 0.0 <= cfg.dropout < 1.0:
         raise ValueError(f"train.dropout must be in [0, 1), got {cfg.dropout}")
+    if not 0.0 <= cfg.val_fraction < 1.0:
+        raise ValueError(
+            f"train.val_fraction must be in [0, 1), got {cfg.val_fraction}"
+        )
 
 
 def endpoint_targets(
