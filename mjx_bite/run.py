@@ -100,7 +100,7 @@ def make_run(
     record: bool = False,
     refresh_every: int = 256,
 ) -> Callable[[Any, Hyper, jax.Array, Prior | None], Metrics]:
-    """Builds run(env_params, hyper, key, prior) -> Metrics for one learner.
+    """Builds run(env_params, hyper, key, prior, agent) -> Metrics for one learner.
 
     The key is split once into env keys and key_agent; the context, outcome and
     food streams come from the env keys alone, so every hyperparameter value sees the
@@ -119,7 +119,9 @@ def make_run(
         learner's `max_refresh_every`).
 
     Returns:
-      A pure function, to be jitted and vmapped by the caller.
+      A pure function, to be jitted and vmapped by the caller. Its `agent`, when
+      given, is the learner's initial state (what `bandit.init(hyper, prior)`
+      returns), so a caller can build it once for many learners that share it.
     """
     if env.num_arms != bandit.num_arms or env.dim != bandit.dim:
         raise ValueError(
@@ -135,10 +137,18 @@ def make_run(
     num_blocks, remainder = divmod(horizon, block)
     last = max(1, -(-horizon // 10))
 
-    def run(env_params: Any, hp: Hyper, key: jax.Array, prior: Prior | None = None):
+    def run(
+        env_params: Any,
+        hp: Hyper,
+        key: jax.Array,
+        prior: Prior | None = None,
+        agent: Any = None,
+    ):
         key_reset, key_rounds, key_agent = split_run_key(key)
         env_state = env.reset(key_reset, env_params)
-        carry = _Carry(bandit.init(hp, prior), env_state)
+        if agent is None:
+            agent = bandit.init(hp, prior)
+        carry = _Carry(agent, env_state)
 
         def one_round(carry: _Carry, t: jax.Array):
             key_observe, key_loss = round_keys(key_rounds, t)

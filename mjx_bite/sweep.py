@@ -222,9 +222,24 @@ def run_grid(
         record=record,
     )
 
-    def run_chunk(params, hyper, seed, prior):
+    # A warm-started init factorises K [d', d'] matrices (about 20 GFLOP per
+    # learner at d = 2048). Learners of one grid point share their initial state,
+    # and a chunk holds few points (seeds are contiguous), so each chunk builds
+    # one state per distinct hyper row and hands it to its learners.
+    table = hyper_table(grid.hyper)
+    chunk_rows = [
+        np.minimum(np.arange(c * chunk, (c + 1) * chunk), num_learners - 1)
+        for c in range(num_chunks)
+    ]
+    max_distinct = max(len(np.unique(table[idx], axis=0)) for idx in chunk_rows)
+
+    def run_chunk(params, hyper, seed, prior, distinct, which):
         keys = learner_keys(seed, base_seed)
-        return jax.vmap(run_one, in_axes=(None, 0, 0, None))(params, hyper, keys, prior)
+        starts = jax.vmap(bandit.init, in_axes=(0, None))(distinct, prior)
+        agents = jax.tree.map(lambda s: s[which], starts)
+        return jax.vmap(run_one, in_axes=(None, 0, 0, None, 0))(
+            params, hyper, keys, prior, agents
+        )
 
     compiled = jax.jit(run_chunk, out_shardings=mesh.split)
     params_dev = mesh.replicate(env_params)
@@ -253,11 +268,20 @@ def run_grid(
         if path is not None and path.exists():
             pieces.append(_metrics_from_npz(load_npz(path)))
             continue
-        idx = np.arange(c * chunk, (c + 1) * chunk)
-        idx = np.minimum(idx, num_learners - 1)  # pad with copies of the last one
+        idx = chunk_rows[c]  # the last chunk is padded with copies of the last one
         hyper = mesh.shard(Hyper(*(np.asarray(leaf)[idx] for leaf in grid.hyper)))
         seed = mesh.shard(grid.seed[idx])
-        out = mesh.gather(compiled(params_dev, hyper, seed, prior_dev))
+        distinct, which = distinct_rows(table[idx], max_distinct)
+        out = mesh.gather(
+            compiled(
+                params_dev,
+                hyper,
+                seed,
+                prior_dev,
+                mesh.replicate(Hyper(*distinct.T)),
+                mesh.shard(which),
+            )
+        )
         out = Metrics(*(None if a is None else np.asarray(a) for a in out))
         if path is not None:
             atomic_save_npz(
@@ -271,6 +295,29 @@ def run_grid(
         )
     )
     return Metrics(*(None if a is None else a[:num_learners] for a in stacked))
+
+
+def hyper_table(hyper: Hyper) -> np.ndarray:
+    """[L, len(Hyper._fields)] float32: one row of hyperparameters per learner."""
+    return np.stack([np.asarray(leaf, np.float32) for leaf in hyper], axis=1)
+
+
+def distinct_rows(rows: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows of rows [n, F], padded to `size`, and each row's index.
+
+    Args:
+      rows: [n, F].
+      size: static number of rows to return (>= the distinct count), so that
+        every chunk has the same shapes; the padding repeats the first row.
+
+    Returns:
+      (distinct [size, F], which [n] int32) with rows == distinct[which].
+    """
+    distinct, which = np.unique(rows, axis=0, return_inverse=True)
+    if len(distinct) > size:
+        raise ValueError(f"{len(distinct)} distinct rows exceed size {size}")
+    pad = np.repeat(distinct[:1], size - len(distinct), axis=0)
+    return np.concatenate([distinct, pad]), which.reshape(-1).astype(np.int32)
 
 
 def _metrics_from_npz(arrays: dict[str, np.ndarray]) -> Metrics:

@@ -1,12 +1,20 @@
 """Sweep engine: grid construction, chunk invariance, resume, compile count."""
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from mjx_bite import bandits
-from mjx_bite.run import log_checkpoints
-from mjx_bite.sweep import auto_chunk_size, build_grid, run_grid
+from mjx_bite.bandits.base import Hyper
+from mjx_bite.run import log_checkpoints, make_run
+from mjx_bite.sweep import (
+    auto_chunk_size,
+    build_grid,
+    distinct_rows,
+    learner_keys,
+    run_grid,
+)
 from mjx_bite.synthetic import make_synthetic
 
 HORIZON = 120
@@ -142,3 +150,39 @@ def test_auto_chunk_fits_budget():
     assert 1 <= chunk < 10_000
     assert chunk * 3 * 6 * 2049**2 * 4 <= 8 * 1024**3
     assert auto_chunk_size(big, 1000, 10_000, 4, budget=8 * 1024**3) % 4 == 0
+
+
+def test_distinct_rows_pads_and_indexes():
+    rows = np.array([[1.0, 2.0], [3.0, 4.0], [1.0, 2.0], [3.0, 4.0], [5.0, 0.0]])
+    distinct, which = distinct_rows(rows, 5)
+    assert distinct.shape == (5, 2) and which.dtype == np.int32
+    np.testing.assert_array_equal(distinct[which], rows)
+    assert len(np.unique(distinct, axis=0)) == 3
+    with pytest.raises(ValueError, match="exceed"):
+        distinct_rows(rows, 2)
+
+
+def test_warm_started_chunks_equal_learners_run_alone(synthetic):
+    """Each chunk builds one initial state per distinct hyper row; learner i
+    must still equal the same learner initialised and run on its own."""
+    env, params = synthetic
+    k, width = 6, 9
+    rng = np.random.default_rng(0)
+    rows = rng.normal(size=(k, 20, width)).astype(np.float32)
+    prior = bandits.Prior(
+        xx=jnp.asarray(np.einsum("kni,knj->kij", rows, rows)),
+        xc=jnp.asarray(rng.uniform(size=(k, width)).astype(np.float32)),
+    )
+    bandit = bandits.make("linucb", 6, 8)
+    grid = build_grid("linucb", dict(alpha=(0.1, 1.0), reg=(0.5, 10.0)), num_seeds=3)
+    swept = run_grid(
+        bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS, prior=prior,
+        chunk_size=5, progress=False,
+    )  # fmt: skip
+    run_one = jax.jit(make_run(bandit, env, HORIZON, checkpoints=CHECKPOINTS))
+    for i in (0, 4, 7, 11):  # chunks of 5 mix grid points
+        hp = Hyper(*(leaf[i] for leaf in grid.hyper))
+        key = learner_keys(grid.seed[i : i + 1], 0)[0]
+        alone = run_one(params, hp, key, prior)
+        np.testing.assert_array_equal(swept.action_counts[i], alone.action_counts)
+        np.testing.assert_allclose(swept.regret[i], alone.regret, rtol=1e-5, atol=1e-5)
