@@ -28,7 +28,9 @@ def get_config() -> config_dict.ConfigDict:
             del protocol[key]
     cfg.protocol = protocol
     sweep = load_sibling(__file__, "../sweeps/paper_grid.py")
-    sweep.base.env.featurizer.dims = (32, 64, 128)
+    # The sweep's own featurizer (trained without its unseen foods) trains only
+    # the widths it sweeps; the featurize stage trains and reports every width.
+    sweep.base.env.featurizer.dims = (32, 128)
     del sweep.base.env["sim"]  # filled with the study's `sim` when run
     # Reduced grid for the CPU default (the published grid with scale=full).
     sweep.axes.alpha = (0.01, 0.05, 0.5)
@@ -42,13 +44,14 @@ def get_config() -> config_dict.ConfigDict:
         dict(sizes=(100, 300, 1000, 3000), num_reps=200, seed=0)
     )
     all_dims = (32, 64, 128, 256, 512, 1024, 2048)
+    swept_dims = (32, 128, 512, 2048)
     cfg.full = config_dict.ConfigDict(
         dict(
             sim=dict(num_instances=64, num_seeds=4, chunk_size=8192),
             featurizer=dict(dims=all_dims),
             sweep=dict(
-                base=dict(horizon=1000, env=dict(featurizer=dict(dims=all_dims))),
-                axes=dict(**PUBLISHED_AXES, dim=(32, 128, 512, 2048)),
+                base=dict(horizon=1000, env=dict(featurizer=dict(dims=swept_dims))),
+                axes=dict(**PUBLISHED_AXES, dim=swept_dims),
                 num_seeds=256,
             ),
             protocol=dict(dim=2048, num_seeds=1000),

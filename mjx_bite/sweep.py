@@ -13,7 +13,7 @@ import itertools
 import math
 import os
 import pathlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NamedTuple
 
 import jax
@@ -170,6 +170,7 @@ def run_grid(
     resume_dir: str | os.PathLike | None = None,
     progress: bool = True,
     record: bool = False,
+    share_init: bool = True,
 ) -> Metrics:
     """Runs every learner of the grid; one compiled program for all chunks.
 
@@ -190,6 +191,8 @@ def run_grid(
       resume_dir: folder for finished chunks; existing ones are loaded, not rerun.
       progress: show a progress bar over chunks.
       record: also return per-round actions, losses and regret ([L, T] each).
+      share_init: build one initial state per distinct hyper row of a chunk
+        (False: every learner builds its own; the same results, for A/B timing).
 
     Returns:
       Metrics with a leading [L] axis, as numpy arrays.
@@ -222,25 +225,13 @@ def run_grid(
         record=record,
     )
 
-    # A warm-started init factorises K [d', d'] matrices (about 20 GFLOP per
-    # learner at d = 2048). Learners of one grid point share their initial state,
-    # and a chunk holds few points (seeds are contiguous), so each chunk builds
-    # one state per distinct hyper row and hands it to its learners.
     table = hyper_table(grid.hyper)
     chunk_rows = [
         np.minimum(np.arange(c * chunk, (c + 1) * chunk), num_learners - 1)
         for c in range(num_chunks)
     ]
     max_distinct = max(len(np.unique(table[idx], axis=0)) for idx in chunk_rows)
-
-    def run_chunk(params, hyper, seed, prior, distinct, which):
-        keys = learner_keys(seed, base_seed)
-        starts = jax.vmap(bandit.init, in_axes=(0, None))(distinct, prior)
-        agents = jax.tree.map(lambda s: s[which], starts)
-        return jax.vmap(run_one, in_axes=(None, 0, 0, None, 0))(
-            params, hyper, keys, prior, agents
-        )
-
+    run_chunk = make_chunk_runner(bandit, run_one, base_seed, share_init)
     compiled = jax.jit(run_chunk, out_shardings=mesh.split)
     params_dev = mesh.replicate(env_params)
     prior_dev = mesh.replicate(prior) if prior is not None else None
@@ -295,6 +286,43 @@ def run_grid(
         )
     )
     return Metrics(*(None if a is None else a[:num_learners] for a in stacked))
+
+
+def make_chunk_runner(
+    bandit: Bandit, run_one: Callable, base_seed: int, share_init: bool = True
+) -> Callable:
+    """run_chunk(params, hyper [C], seed [C], prior, distinct [U], which [C]).
+
+    A warm-started init factorises K [d', d'] matrices (about 20 GFLOP per
+    learner at d = 2048). Learners of one grid point share their initial state,
+    and a chunk holds few points (seeds are contiguous), so with `share_init` a
+    chunk builds one state per distinct hyper row (`distinct`, from
+    `distinct_rows`) and hands it to its learners by `which`. Without it every
+    learner runs `bandit.init` itself (the same results).
+
+    Args:
+      bandit: the learner.
+      run_one: from `run.make_run` for this bandit.
+      base_seed: learner keys are fold_in(key(base_seed), seed index).
+      share_init: as above.
+
+    Returns:
+      A pure function returning Metrics with a leading [C] axis, to be jitted.
+    """
+
+    def run_chunk(params, hyper, seed, prior, distinct, which):
+        keys = learner_keys(seed, base_seed)
+        if not share_init:
+            return jax.vmap(run_one, in_axes=(None, 0, 0, None))(
+                params, hyper, keys, prior
+            )
+        starts = jax.vmap(bandit.init, in_axes=(0, None))(distinct, prior)
+        agents = jax.tree.map(lambda s: s[which], starts)
+        return jax.vmap(run_one, in_axes=(None, 0, 0, None, 0))(
+            params, hyper, keys, prior, agents
+        )
+
+    return run_chunk
 
 
 def hyper_table(hyper: Hyper) -> np.ndarray:

@@ -28,7 +28,7 @@ if "--no-compile-cache" not in sys.argv:  # with it, compile s times cold compil
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mjx_bite import bandits  # noqa: E402
+from mjx_bite import bandits, sweep  # noqa: E402
 from mjx_bite import run as runner  # noqa: E402
 from mjx_bite.bandits import linucb, reference  # noqa: E402
 from mjx_bite.synthetic import make_synthetic  # noqa: E402
@@ -59,6 +59,12 @@ def parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--ref-seconds", type=float, default=2.0, help="NumPy timing per d")
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("."))
     p.add_argument("--no-compile-cache", action="store_true", help="time cold compiles")
+    p.add_argument(
+        "--warm-start", action="store_true",
+        help="time warm-started chunks as sweeps run them (sweep.make_chunk_runner), "
+        "each cell twice: every learner building its initial state, and one shared "
+        "state per chunk",
+    )  # fmt: skip
     args = p.parse_args(argv)
     args.algorithms = args.algorithms.split(",")
     for name in args.algorithms:
@@ -94,8 +100,23 @@ def _median_seconds(call, min_seconds: float) -> float:
     return float(np.median(times))
 
 
-def bench_jax(name: str, dim: int, num: int, steps: int, min_seconds: float):
-    """(compile seconds, seconds per call of L learners x T rounds)."""
+def random_prior(dim: int, rows: int = 300) -> bandits.Prior:
+    """A warm start from `rows` random logged contexts per arm (d' = d + 1)."""
+    x = np.random.default_rng(0).normal(size=(K, rows, dim + 1)).astype(np.float32)
+    return bandits.Prior(
+        xx=jnp.asarray(np.einsum("kni,knj->kij", x, x) / rows),
+        xc=jnp.asarray(x.mean(axis=1)),
+    )
+
+
+def bench_jax(
+    name: str, dim: int, num: int, steps: int, min_seconds: float, init: str = ""
+):
+    """(compile seconds, seconds per call of L learners x T rounds).
+
+    init "": no warm start (jit(vmap(run))); "own" / "shared": a warm-started
+    chunk as sweeps run it, every learner initialising itself or one shared state.
+    """
     env, params = make_synthetic(jax.random.key(0), dim, K, pool_size=1024)
     base, _, form = name.partition(":")
     # as sweeps make it (LinUCB's update_form "auto"), unless linucb:FORM
@@ -105,11 +126,19 @@ def bench_jax(name: str, dim: int, num: int, steps: int, min_seconds: float):
     hp = bandits.Hyper(
         **{k: jnp.full((num,), v, jnp.float32) for k, v in HYPER.items()}
     )
-    keys = jax.random.split(jax.random.key(1), num)
+    if init:
+        run_chunk = sweep.make_chunk_runner(learner, run, 0, init == "shared")
+        distinct = bandits.Hyper(*(leaf[:1] for leaf in hp))  # one grid point
+        args = (params, hp, jnp.arange(num, dtype=jnp.uint32), random_prior(dim))
+        args += (distinct, jnp.zeros((num,), jnp.int32))
+        fn = jax.jit(run_chunk)
+    else:
+        args = (params, hp, jax.random.split(jax.random.key(1), num))
+        fn = jax.jit(jax.vmap(run, in_axes=(None, 0, 0)))
     start = time.perf_counter()
-    fn = jax.jit(jax.vmap(run, in_axes=(None, 0, 0))).lower(params, hp, keys).compile()
+    fn = fn.lower(*args).compile()
     compile_s = time.perf_counter() - start
-    call = lambda: jax.block_until_ready(fn(params, hp, keys))  # noqa: E731
+    call = lambda: jax.block_until_ready(fn(*args))  # noqa: E731
     call()  # warm-up
     return compile_s, _median_seconds(call, min_seconds)
 
@@ -173,7 +202,10 @@ def main(argv: list[str]) -> None:
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     results, refs = {}, {}
-    for name in args.algorithms:
+    inits = ("own", "shared") if args.warm_start else ("",)
+    cells = [(name, init) for name in args.algorithms for init in inits]
+    for name, init in cells:
+        label = f"{name} (warm, {init} init)" if init else name
         for dim in args.dims:
             base = name.partition(":")[0]  # linucb:FORM shares linucb's reference
             if (base, dim) not in refs:
@@ -181,13 +213,15 @@ def main(argv: list[str]) -> None:
             ref = refs[base, dim]
             for num in args.learners:
                 state = K * (dim + 1) ** 2 * 4 * num
-                cell = f"| {name} | {dim} | {num} | {state / 1e6:,.1f} |"
+                cell = f"| {label} | {dim} | {num} | {state / 1e6:,.1f} |"
                 if state > args.budget_gb * 1e9:
                     lines.append(f"{cell} over budget | | | | | |")
                     continue
-                comp, per_call = bench_jax(name, dim, num, args.steps, args.min_seconds)
+                comp, per_call = bench_jax(
+                    name, dim, num, args.steps, args.min_seconds, init
+                )
                 rate = num * args.steps / per_call
-                results[name, dim, num] = (rate, ref)
+                results[label, dim, num] = (rate, ref)
                 gbs = (K + 1) * (dim + 1) ** 2 * 4 * rate / 1e9
                 gbs = f"{gbs:.1f}" if base == "linucb" else ""
                 lines.append(

@@ -179,6 +179,11 @@ def test_warm_started_chunks_equal_learners_run_alone(synthetic):
         bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS, prior=prior,
         chunk_size=5, progress=False,
     )  # fmt: skip
+    unshared = run_grid(
+        bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS, prior=prior,
+        chunk_size=5, progress=False, share_init=False,
+    )  # fmt: skip
+    np.testing.assert_array_equal(swept.action_counts, unshared.action_counts)
     run_one = jax.jit(make_run(bandit, env, HORIZON, checkpoints=CHECKPOINTS))
     for i in (0, 4, 7, 11):  # chunks of 5 mix grid points
         hp = Hyper(*(leaf[i] for leaf in grid.hyper))
