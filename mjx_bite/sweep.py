@@ -297,8 +297,9 @@ def make_chunk_runner(
     learner at d = 2048). Learners of one grid point share their initial state,
     and a chunk holds few points (seeds are contiguous), so with `share_init` a
     chunk builds one state per distinct hyper row (`distinct`, from
-    `distinct_rows`) and hands it to its learners by `which`. Without it every
-    learner runs `bandit.init` itself (the same results).
+    `distinct_rows`) and hands it to its learners by `which`. Without it, or
+    without a prior (init is then a broadcast of I / reg), every learner runs
+    `bandit.init` itself (the same results).
 
     Args:
       bandit: the learner.
@@ -312,7 +313,7 @@ def make_chunk_runner(
 
     def run_chunk(params, hyper, seed, prior, distinct, which):
         keys = learner_keys(seed, base_seed)
-        if not share_init:
+        if not share_init or prior is None:  # without a prior, init is a broadcast
             return jax.vmap(run_one, in_axes=(None, 0, 0, None))(
                 params, hyper, keys, prior
             )
