@@ -18,10 +18,15 @@ SCRIPT = textwrap.dedent(
 
     env, params = make_synthetic(jax.random.key(1), 8, pool_size=64)
     out = {"devices": len(jax.devices())}
-    for name in ("linucb", "egreedy"):
-        bandit = bandits.make(name, 6, 8)
-        grid = build_grid(name, dict(alpha=(0.0, 0.5), epsilon=(0.0, 0.3)), 5)
+    rows = np.random.default_rng(0).normal(size=(6, 30, 9)).astype(np.float32)
+    prior = bandits.Prior(np.einsum("kni,knj->kij", rows, rows), rows.mean(axis=1))
+    for name in ("linucb", "egreedy", "warm linucb"):
+        algorithm = name.split()[-1]
+        bandit = bandits.make(algorithm, 6, 8)
+        grid = build_grid(algorithm, dict(alpha=(0.0, 0.5), epsilon=(0.0, 0.3)), 5)
         kw = dict(checkpoints=log_checkpoints(100, 8), progress=False)
+        if name.startswith("warm"):  # chunks share their initial states
+            kw["prior"] = prior
         one = run_grid(bandit, env, params, grid, 100, devices=jax.devices()[:1], **kw)
         many = run_grid(bandit, env, params, grid, 100, chunk_size=6, **kw)
         out[name] = {
@@ -50,7 +55,7 @@ def test_sharded_sweep_matches_single_device():
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert result["devices"] == 4
-    for name in ("linucb", "egreedy"):
+    for name in ("linucb", "egreedy", "warm linucb"):
         assert result[name]["same_actions"], result
         assert result[name]["max_regret_diff"] < 1e-4, result
 
