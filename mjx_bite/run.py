@@ -99,7 +99,7 @@ def make_run(
     checkpoints: Sequence[int] | None = None,
     record: bool = False,
     refresh_every: int = 256,
-) -> Callable[[Any, Hyper, jax.Array, Prior | None], Metrics]:
+) -> Callable[..., Metrics]:
     """Builds run(env_params, hyper, key, prior, agent) -> Metrics for one learner.
 
     The key is split once into env keys and key_agent; the context, outcome and
