@@ -192,7 +192,8 @@ def run_grid(
       progress: show a progress bar over chunks.
       record: also return per-round actions, losses and regret ([L, T] each).
       share_init: build one initial state per distinct hyper row of a chunk
-        (False: every learner builds its own; the same results, for A/B timing).
+        when a chunk has at most half as many distinct rows as learners (False:
+        every learner builds its own; the same results, for A/B timing).
 
     Returns:
       Metrics with a leading [L] axis, as numpy arrays.
@@ -231,6 +232,8 @@ def run_grid(
         for c in range(num_chunks)
     ]
     max_distinct = max(len(np.unique(table[idx], axis=0)) for idx in chunk_rows)
+    # the shared states are extra memory: worth it only where they are few
+    share_init = share_init and 2 * max_distinct <= chunk
     run_chunk = make_chunk_runner(bandit, run_one, base_seed, share_init)
     compiled = jax.jit(run_chunk, out_shardings=mesh.split)
     params_dev = mesh.replicate(env_params)
@@ -262,7 +265,10 @@ def run_grid(
         idx = chunk_rows[c]  # the last chunk is padded with copies of the last one
         hyper = mesh.shard(Hyper(*(np.asarray(leaf)[idx] for leaf in grid.hyper)))
         seed = mesh.shard(grid.seed[idx])
-        distinct, which = distinct_rows(table[idx], max_distinct)
+        if share_init:
+            distinct, which = distinct_rows(table[idx], max_distinct)
+        else:  # unused by the program; one row keeps the arguments small
+            distinct, which = table[:1], np.zeros(len(idx), np.int32)
         out = mesh.gather(
             compiled(
                 params_dev,

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mjx_bite import bandits
+from mjx_bite import sweep as sweep_lib
 from mjx_bite.bandits.base import Hyper
 from mjx_bite.run import log_checkpoints, make_run
 from mjx_bite.sweep import (
@@ -162,7 +163,7 @@ def test_distinct_rows_pads_and_indexes():
         distinct_rows(rows, 2)
 
 
-def test_warm_started_chunks_equal_learners_run_alone(synthetic):
+def test_warm_started_chunks_equal_learners_run_alone(synthetic, monkeypatch):
     """Each chunk builds one initial state per distinct hyper row; learner i
     must still equal the same learner initialised and run on its own."""
     env, params = synthetic
@@ -175,17 +176,25 @@ def test_warm_started_chunks_equal_learners_run_alone(synthetic):
     )
     bandit = bandits.make("linucb", 6, 8)
     grid = build_grid("linucb", dict(alpha=(0.1, 1.0), reg=(0.5, 10.0)), num_seeds=3)
+    calls = []
+    monkeypatch.setattr(
+        sweep_lib,
+        "distinct_rows",
+        lambda *a: calls.append(1) or distinct_rows(*a),
+    )
     swept = run_grid(
         bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS, prior=prior,
-        chunk_size=5, progress=False,
+        chunk_size=7, progress=False,
     )  # fmt: skip
+    assert len(calls) == 2  # both chunks (3 and 2 grid points) shared their inits
     unshared = run_grid(
         bandit, env, params, grid, HORIZON, checkpoints=CHECKPOINTS, prior=prior,
-        chunk_size=5, progress=False, share_init=False,
+        chunk_size=7, progress=False, share_init=False,
     )  # fmt: skip
+    assert len(calls) == 2
     np.testing.assert_array_equal(swept.action_counts, unshared.action_counts)
     run_one = jax.jit(make_run(bandit, env, HORIZON, checkpoints=CHECKPOINTS))
-    for i in (0, 4, 7, 11):  # chunks of 5 mix grid points
+    for i in (0, 4, 7, 11):  # chunks of 7 mix grid points
         hp = Hyper(*(leaf[i] for leaf in grid.hyper))
         key = learner_keys(grid.seed[i : i + 1], 0)[0]
         alone = run_one(params, hp, key, prior)
