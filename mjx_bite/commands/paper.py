@@ -148,6 +148,9 @@ def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
     uniform = sweep[sweep.algorithm == "uniform"].regret_mean.mean()
     proto = pd.read_csv(out_dir / "protocol" / "protocol_summary.csv")
     lin = proto[proto.algorithm == "linucb"].iloc[0]
+    beliefs_path = out_dir / "protocol" / "prior_beliefs.csv"
+    # written only when the protocol ran with the warm start
+    beliefs = pd.read_csv(beliefs_path) if beliefs_path.exists() else None
     lines = [
         "# mjx_bite study report",
         "",
@@ -177,7 +180,7 @@ def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
         _table(out_dir / "protocol" / "protocol_summary.csv"),
         "![protocol](protocol/protocol_actions.png)",
         "",
-        *_beliefs_section(out_dir / "protocol" / "prior_beliefs.csv"),
+        *_beliefs_section(beliefs),
         "## Off-policy estimators vs ground truth",
         "",
         _table(out_dir / "ope" / "ope_bias_variance.csv", rows=40),
@@ -197,29 +200,30 @@ def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
             f"{100 * lin.carrot_optimal_rate:.0f}% of carrot attempts. The OPE table "
             "shows the per-food direct method's herding bias, which does not shrink "
             "with more logged data, against the doubly robust estimate's variance."
-            + _beliefs_reading(out_dir / "protocol" / "prior_beliefs.csv")
+            + _beliefs_reading(beliefs)
         ),
         "",
     ]
     return "\n".join(lines)
 
 
-def _beliefs_section(path: pathlib.Path) -> list[str]:
-    if not path.exists():  # the protocol ran without the warm start
+def _beliefs_section(beliefs: pd.DataFrame | None) -> list[str]:
+    from mjx_bite.analysis.tables import to_markdown
+
+    if beliefs is None:
         return []
     return [
         "What the warm start predicted for each phase food before any attempt "
         "(`prior_rows`: the attempts the prior weighs as):",
         "",
-        _table(path, rows=24),
+        to_markdown(beliefs.head(24)),
     ]
 
 
-def _beliefs_reading(path: pathlib.Path) -> str:
-    if not path.exists():
+def _beliefs_reading(beliefs: pd.DataFrame | None) -> str:
+    if beliefs is None:
         return ""
-    df = pd.read_csv(path)
-    ripe = df[df.food == "banana_ripe"].set_index("action")
+    ripe = beliefs[beliefs.food == "banana_ripe"].set_index("action")
     if not {"VS0", "TA0"} <= set(ripe.index):
         return ""
     vs, ta = ripe.loc["VS0"], ripe.loc["TA0"]
