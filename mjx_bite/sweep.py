@@ -231,9 +231,11 @@ def run_grid(
         np.minimum(np.arange(c * chunk, (c + 1) * chunk), num_learners - 1)
         for c in range(num_chunks)
     ]
-    max_distinct = max(len(np.unique(table[idx], axis=0)) for idx in chunk_rows)
+    max_distinct = 0
+    if share_init and prior is not None:  # without a prior, init is a broadcast
+        max_distinct = max(len(np.unique(table[idx], axis=0)) for idx in chunk_rows)
     # the shared states are extra memory: worth it only where they are few
-    share_init = share_init and 2 * max_distinct <= chunk
+    share_init = 0 < 2 * max_distinct <= chunk
     run_chunk = make_chunk_runner(bandit, run_one, base_seed, share_init)
     compiled = jax.jit(run_chunk, out_shardings=mesh.split)
     params_dev = mesh.replicate(env_params)
@@ -303,9 +305,9 @@ def make_chunk_runner(
     learner at d = 2048). Learners of one grid point share their initial state,
     and a chunk holds few points (seeds are contiguous), so with `share_init` a
     chunk builds one state per distinct hyper row (`distinct`, from
-    `distinct_rows`) and hands it to its learners by `which`. Without it, or
-    without a prior (init is then a broadcast of I / reg), every learner runs
-    `bandit.init` itself (the same results).
+    `distinct_rows`) and hands it to its learners by `which`. Without it every
+    learner runs `bandit.init` itself (the same results); `run_grid` does so
+    without a prior, where init is a broadcast of I / reg.
 
     Args:
       bandit: the learner.
@@ -319,7 +321,7 @@ def make_chunk_runner(
 
     def run_chunk(params, hyper, seed, prior, distinct, which):
         keys = learner_keys(seed, base_seed)
-        if not share_init or prior is None:  # without a prior, init is a broadcast
+        if not share_init:
             return jax.vmap(run_one, in_axes=(None, 0, 0, None))(
                 params, hyper, keys, prior
             )
