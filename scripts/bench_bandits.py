@@ -101,12 +101,12 @@ def _median_seconds(call, min_seconds: float) -> float:
 
 
 def random_prior(dim: int, rows: int = 300) -> bandits.Prior:
-    """A warm start from `rows` random logged contexts per arm (d' = d + 1)."""
-    x = np.random.default_rng(0).normal(size=(K, rows, dim + 1)).astype(np.float32)
-    return bandits.Prior(
-        xx=jnp.asarray(np.einsum("kni,knj->kij", x, x) / rows),
-        xc=jnp.asarray(x.mean(axis=1)),
-    )
+    """A warm start from `rows` uniformly logged random attempts per arm."""
+    rng = np.random.default_rng(0)
+    contexts = rng.normal(size=(K * rows, dim)) / np.sqrt(dim)
+    actions = np.repeat(np.arange(K), rows)
+    losses = (rng.uniform(size=K * rows) < 0.5).astype(np.float64)
+    return bandits.prior_from_data(contexts, actions, losses, num_arms=K)
 
 
 def bench_jax(
