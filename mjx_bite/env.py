@@ -34,6 +34,8 @@ class TableParams(NamedTuple):
     pool: jax.Array  # [P, M] int32 instance indices of each phase (padded)
     pool_size: jax.Array  # [P] int32 valid entries of each row of pool
     linear_loss: jax.Array  # [N] float32 expected loss of the best linear policy's arm
+    shown: jax.Array  # [m] int32 the instances some phase shows, ascending
+    position: jax.Array  # [N] int32 row of each instance in `shown` (-1: never shown)
 
 
 def make_schedule(
@@ -113,6 +115,8 @@ def table_params(
     pool, pool_size = _drop_undefined(pool, pool_size, usable_instances(valid))
     shown = np.unique(np.concatenate([p[:n] for p, n in zip(pool, pool_size)]))
     linear = best_linear_loss(features, 1.0 - rate, shown)
+    position = np.full(features.shape[0], -1, np.int32)
+    position[shown] = np.arange(shown.size, dtype=np.int32)
     return TableParams(
         jnp.asarray(features),
         jnp.asarray(success),
@@ -122,6 +126,8 @@ def table_params(
         jnp.asarray(pool),
         jnp.asarray(pool_size),
         jnp.asarray(linear, jnp.float32),
+        jnp.asarray(shown, jnp.int32),
+        jnp.asarray(position),
     )
 
 
@@ -209,6 +215,7 @@ def make_table_env(dim: int, num_arms: int = 6) -> Env:
             params.mean_loss[inst],
             inst,
             params.linear_loss[inst],
+            params.position[inst],
         )
 
     def loss(key, params: TableParams, state, rnd: Round, action):
@@ -217,7 +224,10 @@ def make_table_env(dim: int, num_arms: int = 6) -> Env:
         seed = jax.random.categorical(key, jnp.where(valid, 0.0, -jnp.inf))
         return 1.0 - params.success[rnd.info, action, seed].astype(jnp.float32)
 
-    return Env(num_arms, dim, reset, observe, loss)
+    def context_pool(params: TableParams):
+        return np.asarray(params.features)[np.asarray(params.shown)]
+
+    return Env(num_arms, dim, reset, observe, loss, context_pool)
 
 
 class LoggedParams(NamedTuple):

@@ -110,7 +110,10 @@ def make_live_env(attempt: Callable, dim: int, num_arms: int = 6) -> Env:
         outcome = attempt(jax.random.wrap_key_data(data), inst, action)
         return 1.0 - outcome.success.astype(jnp.float32)
 
-    return Env(num_arms, dim, reset, observe, loss)
+    def context_pool(params: LiveParams):
+        return table_env.context_pool(params.table)
+
+    return Env(num_arms, dim, reset, observe, loss, context_pool)
 
 
 def build_live(

@@ -22,6 +22,9 @@ class Round(NamedTuple):
     # [] expected loss of the arm a reference policy (the best linear policy) picks
     # here, or None when the env has no reference.
     linear_loss: Any = None
+    # [] int32 row of `context` in the env's context_pool (None without a pool):
+    # what a pooled learner (bandits/pooled.py) reads instead of the context
+    index: Any = None
 
 
 class Env(NamedTuple):
@@ -33,6 +36,9 @@ class Env(NamedTuple):
       reset: (key, params) -> env_state, once per learner run.
       observe: (key, params, env_state, t) -> Round for round t (0-based).
       loss: (key, params, env_state, round, action) -> [] realised loss.
+      context_pool: None, or (params) -> [m, d] every context the env can show
+        (host arrays; m is static), with Round.index the row shown. Learners
+        may then run in pool coordinates (`sweep.run_grid`'s pool_form).
     """
 
     num_arms: int
@@ -40,6 +46,7 @@ class Env(NamedTuple):
     reset: Callable[..., Any]
     observe: Callable[..., Round]
     loss: Callable[..., jax.Array]
+    context_pool: Callable[..., Any] | None = None
 
 
 class Metrics(NamedTuple):
@@ -128,6 +135,11 @@ def make_run(
             f"environment has K={env.num_arms}, d={env.dim} but the learner was made "
             f"with K={bandit.num_arms}, d={bandit.dim}"
         )
+    if bandit.takes_index and env.context_pool is None:
+        raise ValueError(
+            f"{bandit.name} in pool coordinates needs an env with a context_pool "
+            "(a finite set of contexts, e.g. an outcome table's instances)"
+        )
     checkpoints = tuple(checkpoints or log_checkpoints(horizon))
     if min(checkpoints) < 1 or max(checkpoints) > horizon:
         raise ValueError(f"checkpoints must lie in [1, {horizon}], got {checkpoints}")
@@ -154,9 +166,11 @@ def make_run(
             key_observe, key_loss = round_keys(key_rounds, t)
             rnd = env.observe(key_observe, env_params, carry.env_state, t)
             key_select = jax.random.fold_in(key_agent, t)
-            action, prob = bandit.select(key_select, carry.agent, rnd.context, hp)
+            # a pooled learner reads the context's row in the pool, not the context
+            x = rnd.index if bandit.takes_index else rnd.context
+            action, prob = bandit.select(key_select, carry.agent, x, hp)
             loss = env.loss(key_loss, env_params, carry.env_state, rnd, action)
-            agent = bandit.update(carry.agent, rnd.context, action, loss, prob, hp)
+            agent = bandit.update(carry.agent, x, action, loss, prob, hp)
             best = jnp.min(rnd.mean_loss)
             step = _Step(
                 action=action,

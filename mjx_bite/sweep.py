@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_bite import bandits
+from mjx_bite.bandits import pooled
 from mjx_bite.bandits.base import Bandit, Hyper, Prior
 from mjx_bite.io import atomic_save_npz, content_hash, load_npz
 from mjx_bite.run import Env, Metrics, make_run
@@ -103,9 +104,50 @@ def learner_keys(seed: jax.Array, base_seed: int) -> jax.Array:
 
 
 def state_bytes(bandit: Bandit, refactor: bool = False) -> int:
-    """Bytes of one learner's state (float32): K (d'^2 (1 + refactor) + 2 d')."""
+    """Bytes of one learner's state (float32): K (d'^2 (1 + refactor) + 2 d').
+
+    A pooled learner (bandits/pooled.py) holds K (m^2 + 2 m) for its m pool rows.
+    """
+    if bandit.takes_index:
+        rows = int(dict(bandit.options)["pool_size"])
+        return 4 * bandit.num_arms * (rows * rows + 2 * rows)
     width = bandit.dim + 1
     return 4 * bandit.num_arms * (width * width * (1 + int(refactor)) + 2 * width)
+
+
+POOL_FORMS = ("auto", "dense", "pooled")
+
+
+def choose_form(
+    bandit: Bandit, env: Env, env_params: Any, prior: Prior | None, pool_form: str
+) -> tuple[Bandit, Any]:
+    """The learner form a grid runs in, and what its init takes.
+
+    "dense" keeps the learner as given (per-arm [d', d'] inverses). "pooled"
+    runs it in pool coordinates (bandits/pooled.py: the same learner, state
+    [m, m] per arm), which needs an env with a context_pool. "auto" takes the
+    pooled form where the env has a pool narrower than the augmented width
+    (m < d') and the learner has a pooled form, else the dense one.
+
+    Returns:
+      (bandit, init argument): the prior for a dense learner, a pooled.Pool of
+      the env's contexts and the prior for a pooled one.
+    """
+    if pool_form not in POOL_FORMS:
+        raise ValueError(f"pool_form must be one of {POOL_FORMS}, got {pool_form!r}")
+    if pool_form == "dense" or bandit.takes_index:
+        return bandit, prior
+    if env.context_pool is None:
+        if pool_form == "pooled":
+            raise ValueError("pool_form='pooled' needs an env with a context_pool")
+        return bandit, prior
+    contexts = np.asarray(env.context_pool(env_params), np.float32)
+    form = pooled.pooled_form_of(bandit, contexts.shape[0], pool_form == "pooled")
+    if form is None:
+        if pool_form == "pooled":
+            raise ValueError(f"{bandit.name} {dict(bandit.options)} has no pooled form")
+        return bandit, prior
+    return form, pooled.Pool(jnp.asarray(contexts), prior)
 
 
 # On a CPU, chunks beyond a few hundred learners leave the caches and have been
@@ -171,6 +213,7 @@ def run_grid(
     progress: bool = True,
     record: bool = False,
     share_init: bool = True,
+    pool_form: str = "auto",
 ) -> Metrics:
     """Runs every learner of the grid; one compiled program for all chunks.
 
@@ -194,11 +237,16 @@ def run_grid(
       share_init: build one initial state per distinct hyper row of a chunk
         when a chunk has at most half as many distinct rows as learners (False:
         every learner builds its own; the same results, for A/B timing).
+      pool_form: "auto", "dense" or "pooled" (`choose_form`): the same learner
+        in per-arm [d', d'] inverses or in the coordinates of the env's context
+        pool; "auto" takes the pooled form where the pool has fewer rows than d'.
 
     Returns:
       Metrics with a leading [L] axis, as numpy arrays.
     """
     bandits.validate_hyper(*(np.asarray(leaf) for leaf in grid.hyper))
+    dense_prior = prior
+    bandit, prior = choose_form(bandit, env, env_params, prior, pool_form)
     mesh = BatchMesh(devices)
     devices, num_devices = mesh.devices, mesh.size
     num_learners = int(grid.seed.shape[0])
@@ -255,7 +303,7 @@ def run_grid(
                 hyper=grid.hyper,
                 seed=grid.seed,
                 params=env_params,
-                prior=prior,
+                prior=dense_prior,
             )
         )
     pieces = []

@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from mjx_bite.run import Env, Round
 
@@ -64,11 +65,14 @@ def synthetic_env(dim: int, num_arms: int, pool_size: int) -> Env:
     def observe(key, params: SyntheticParams, state, t):
         del state, t
         row = jax.random.randint(key, (), 0, pool_size, jnp.int32)
-        return Round(params.pool[row], params.mean_loss[row], row)
+        return Round(params.pool[row], params.mean_loss[row], row, index=row)
 
     def loss(key, params: SyntheticParams, state, rnd: Round, action):
         del state
         fail = jax.random.uniform(key) < params.mean_loss[rnd.info, action]
         return fail.astype(jnp.float32)
 
-    return Env(num_arms, dim, reset, observe, loss)
+    def context_pool(params: SyntheticParams):
+        return np.asarray(params.pool)
+
+    return Env(num_arms, dim, reset, observe, loss, context_pool)

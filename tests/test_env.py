@@ -139,3 +139,39 @@ def test_instances_without_a_valid_rollout_leave_the_schedule(caplog):
     valid[food == 0, 0, :] = False  # no apple instance is usable any more
     with pytest.raises(ValueError, match=r"phase\(s\) \[0\]"):
         table_params(features, success, valid, sched)
+
+
+def test_context_pool_rows_and_pooled_learners():
+    """The pool holds the instances the schedule shows; Round.index is the row
+    of the round's context in it, and a pooled grid takes the dense one's actions."""
+    from mjx_bite.sweep import build_grid, run_grid
+
+    food, success, valid, features = small_table()
+    sched = make_schedule(food, NAMES, [("apple", 2), ("banana_ripe", 3)])
+    params = table_params(features, success, valid, sched)
+    np.testing.assert_array_equal(params.shown, [0, 1, 2, 3, 8, 9, 10, 11])
+    assert (np.asarray(params.position)[4:8] == -1).all()
+    env = make_table_env(3)
+    pool = env.context_pool(params)
+    for t in range(7):
+        key_observe, _ = round_keys(jax.random.key(1), jnp.int32(t))
+        rnd = env.observe(key_observe, params, (), jnp.int32(t))
+        np.testing.assert_array_equal(pool[int(rnd.index)], rnd.context)
+        assert int(params.shown[rnd.index]) == int(rnd.info)
+    grid = build_grid("linucb", dict(alpha=(0.1, 2.0)), num_seeds=4)
+    bandit = bandits.make_for_runner("linucb", 6, 3)
+    runs = [
+        run_grid(
+            bandit,
+            env,
+            params,
+            grid,
+            40,
+            checkpoints=(40,),
+            progress=False,
+            record=True,
+            pool_form=form,
+        )
+        for form in ("dense", "pooled")
+    ]
+    np.testing.assert_array_equal(runs[0].actions, runs[1].actions)

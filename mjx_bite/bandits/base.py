@@ -54,6 +54,9 @@ class Bandit(NamedTuple):
         interval is capped at it.
       options: the factory's static options as sorted (name, value) pairs; part
         of every cache key that holds the learner's results.
+      takes_index: the learner reads the row of the context in the env's
+        context pool (`Round.index`) instead of the context itself
+        (bandits/pooled.py); select/update then take that [] int32 row as x.
     """
 
     name: str
@@ -66,6 +69,7 @@ class Bandit(NamedTuple):
     theta: Callable[..., jax.Array]
     max_refresh_every: int | None = None
     options: tuple[tuple[str, Any], ...] = ()
+    takes_index: bool = False
 
 
 def augment(x: jax.Array, bias: bool) -> jax.Array:

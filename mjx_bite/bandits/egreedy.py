@@ -32,6 +32,26 @@ class EGreedyState(NamedTuple):
     count: jax.Array  # [K] int32 pulls per arm
 
 
+def explore(
+    key: jax.Array, score: jax.Array, epsilon: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """Epsilon-greedy decision over scores [K] (lowest wins, ties to the lowest arm).
+
+    Returns:
+      (action [] int32, prob [] float32 with which that action was picked).
+    """
+    num_arms = score.shape[0]
+    greedy = jnp.argmin(score).astype(jnp.int32)
+    key_explore, key_arm = jax.random.split(key)
+    epsilon = jnp.asarray(epsilon, jnp.float32)
+    explores = jax.random.uniform(key_explore) < epsilon
+    random_arm = jax.random.randint(key_arm, (), 0, num_arms, jnp.int32)
+    action = jnp.where(explores, random_arm, greedy)
+    uniform = epsilon / num_arms
+    prob = jnp.where(action == greedy, 1.0 - epsilon + uniform, uniform)
+    return action, prob.astype(jnp.float32)
+
+
 def make_egreedy(
     num_arms: int,
     dim: int,
@@ -72,15 +92,7 @@ def make_egreedy(
         key: jax.Array, state: EGreedyState, x: jax.Array, hp: Hyper
     ) -> tuple[jax.Array, jax.Array]:
         x = augment(x, bias)
-        greedy = jnp.argmin(state.theta @ x).astype(jnp.int32)
-        key_explore, key_arm = jax.random.split(key)
-        epsilon = jnp.asarray(hp.epsilon, jnp.float32)
-        explore = jax.random.uniform(key_explore) < epsilon
-        random_arm = jax.random.randint(key_arm, (), 0, num_arms, jnp.int32)
-        action = jnp.where(explore, random_arm, greedy)
-        uniform = epsilon / num_arms
-        prob = jnp.where(action == greedy, 1.0 - epsilon + uniform, uniform)
-        return action, prob.astype(jnp.float32)
+        return explore(key, state.theta @ x, hp.epsilon)
 
     def update(
         state: EGreedyState,

@@ -1,0 +1,196 @@
+"""LinUCB and epsilon-greedy over a finite context pool, in pool coordinates.
+
+When every context a learner can see is a row of a fixed pool Z [m, d'] (an
+outcome table's instances, a synthetic bandit's pool), the per-arm ridge
+statistics need never be held at width d'. The learner keeps, per arm,
+
+    H_a = Z A_a^-1 Z^T    [m, m]   (every pairwise x_i^T A_a^-1 x_j)
+    g_a = Z theta0_a      [m]      (the prior's loss estimate at each pool row,
+                                    theta0_a = A0_a^-1 b0_a, fixed)
+    r_a                   [m]      (sum over observations at row j of
+                                    w (c - g_a[j]), at position j)
+
+and then, exactly (A_a = A0_a + Z^T N_a Z, b_a = b0_a + Z^T s_a, N_a the
+per-row observation weights and s_a the weighted loss sums):
+
+    theta_a . x_j   = g_a[j] + H_a[j] . r_a
+    x_j^T A_a^-1 x_j = H_a[j, j]
+
+since Z A^-1 b0 = Z theta0 - H N Z theta0 and r = s - N g. An observation
+(x_j, c, weight w) on arm a is the Sherman-Morrison step written in pool
+coordinates: with h = H_a[:, j] (= Z A_a^-1 x_j),
+
+    H_a <- H_a - w h h^T / (1 + w h[j]),    r_a[j] += w (c - g_a[j]).
+
+So the learner is the same LinUCB / epsilon-greedy as linucb.py / egreedy.py
+(the same decisions up to float32 rounding, checked against the float64
+reference), with state K (m^2 + 2m) instead of K (d'^2 + 2d'), and a step reads
+K rows of H and rewrites one arm's [m, m] block instead of reading K [d', d']
+inverses. It pays where m < d': the full-scale sweep has m = 960 unseen-food
+instances at d' = 2049. The estimate is recomputed from H and r at every step
+(nothing incremental to drift), like LinUCB's score in linucb.py.
+
+The learner's context input is the pool position j ([] int32, `Round.index`),
+not the context vector: `Bandit.takes_index` is set, and `run.make_run` feeds
+it `Round.index`. Its `init` takes a `Pool` (the pool's raw contexts and the
+warm-start prior) in place of the prior.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from mjx_bite.bandits import egreedy, ridge
+from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
+
+ALGORITHMS = ("linucb", "egreedy")
+
+
+class Pool(NamedTuple):
+    """What a pooled learner starts from: the pool and the usual warm start."""
+
+    contexts: jax.Array  # [m, d] float32 raw contexts (without the bias feature)
+    prior: Prior | None  # warm-start statistics at width d', or None
+
+
+class PooledState(NamedTuple):
+    """State of one pooled learner (m pool rows, K arms)."""
+
+    gram: jax.Array  # [K, m, m] float32 H_a = Z A_a^-1 Z^T, exactly symmetric
+    prior_loss: jax.Array  # [K, m] float32 g_a = Z theta0_a (constant)
+    residual: jax.Array  # [K, m] float32 r_a, weighted (c - g) summed per row
+    count: jax.Array  # [K] int32 pulls per arm
+
+
+def make_pooled(
+    name: str,
+    num_arms: int,
+    dim: int,
+    pool_size: int,
+    *,
+    bias: bool = True,
+    importance_weighted: bool = True,
+) -> Bandit:
+    """Makes LinUCB or epsilon-greedy in pool coordinates.
+
+    Args:
+      name: "linucb" or "egreedy".
+      num_arms: K.
+      dim: raw context width d (of the pool's rows).
+      pool_size: m, rows of the pool (static: it sets the state's shape).
+      bias: prepend a constant-1 feature, as linucb.py / egreedy.py.
+      importance_weighted: epsilon-greedy weights updates by 1/p (True) or 1.
+
+    Returns:
+      A Bandit with takes_index=True: select(key, state, j, hp) and
+      update(state, j, action, loss, prob, hp) take the pool position j [] int32;
+      init(hp, pool) takes a Pool; theta(state) returns the loss estimates at
+      every pool row, [K, m] (the d'-wide estimates are not kept).
+    """
+    if name not in ALGORITHMS:
+        raise ValueError(f"no pooled form of {name!r}; pooled forms: {ALGORITHMS}")
+    if not (isinstance(pool_size, int) and pool_size >= 1):
+        raise ValueError(f"pool_size must be a positive integer, got {pool_size!r}")
+    width = dim + int(bias)
+    is_linucb = name == "linucb"
+    weighted = importance_weighted and not is_linucb
+
+    def init(hp: Hyper, pool: Pool) -> PooledState:
+        z = jax.vmap(lambda x: augment(x, bias))(pool.contexts)  # [m, d']
+        if z.shape != (pool_size, width):
+            raise ValueError(
+                f"pool contexts are {pool.contexts.shape}; the learner was made for "
+                f"[{pool_size}, {dim}]"
+            )
+        if pool.prior is None:  # A0 = reg I, b0 = 0: H = Z Z^T / reg for every arm
+            reg = jnp.asarray(hp.reg, jnp.float32)
+            gram = jnp.broadcast_to(z @ z.T / reg, (num_arms, pool_size, pool_size))
+            prior_loss = jnp.zeros((num_arms, pool_size), jnp.float32)
+        else:
+            a_inv, b0, _ = ridge.initial_statistics(num_arms, width, hp.reg, pool.prior)
+            za = jnp.einsum("mi,kij->kmj", z, a_inv)  # [K, m, d'] Z A0^-1
+            gram = jnp.einsum("kmj,nj->kmn", za, z)
+            gram = 0.5 * (gram + jnp.swapaxes(gram, 1, 2))
+            prior_loss = jnp.einsum("kmj,kj->km", za, b0)
+        return PooledState(
+            gram=gram,
+            prior_loss=prior_loss,
+            residual=jnp.zeros((num_arms, pool_size), jnp.float32),
+            count=jnp.zeros((num_arms,), jnp.int32),
+        )
+
+    def select(key: jax.Array, state: PooledState, j: jax.Array, hp: Hyper):
+        score = pool_scores(state, j, hp, is_linucb)
+        if not is_linucb:
+            return egreedy.explore(key, score, hp.epsilon)
+        return jnp.argmin(score).astype(jnp.int32), jnp.float32(1.0)
+
+    def update(state: PooledState, j, action, loss, prob, hp: Hyper) -> PooledState:
+        del hp
+        weight = 1.0 / jnp.asarray(prob, jnp.float32) if weighted else 1.0
+        weight = jnp.asarray(weight, jnp.float32)
+        block = state.gram[action]  # [m, m]
+        h = block[:, j]  # Z A^-1 x_j
+        scale = weight / (1.0 + weight * h[j])
+        gram = state.gram.at[action].set(block - scale * jnp.outer(h, h))
+        step = weight * (jnp.asarray(loss, jnp.float32) - state.prior_loss[action, j])
+        return PooledState(
+            gram=gram,
+            prior_loss=state.prior_loss,
+            residual=state.residual.at[action, j].add(step),
+            count=state.count.at[action].add(1),
+        )
+
+    def refresh(state: PooledState, hp: Hyper) -> PooledState:
+        del hp  # the estimate is re-derived from H and r at every step
+        return state
+
+    def theta(state: PooledState) -> jax.Array:
+        """[K, m] loss estimates theta_a . x_j at every pool row."""
+        return state.prior_loss + jnp.einsum("kjm,km->kj", state.gram, state.residual)
+
+    options = dict(bias=bias, form="pooled", pool_size=pool_size)
+    if not is_linucb:
+        options["importance_weighted"] = importance_weighted
+    return Bandit(
+        name, num_arms, dim, init, select, update, refresh, theta,
+        options=tuple(sorted(options.items())), takes_index=True,
+    )  # fmt: skip
+
+
+def pool_scores(state: PooledState, j: jax.Array, hp: Hyper, linucb: bool) -> jax.Array:
+    """[K] scores of pool row j (the learner picks the lowest).
+
+    LinUCB: theta_a.x_j - alpha sqrt(x_j^T A_a^-1 x_j); epsilon-greedy: theta_a.x_j.
+    """
+    rows = state.gram[:, j, :]  # [K, m] H_a[j]
+    mean = state.prior_loss[:, j] + jnp.einsum("km,km->k", rows, state.residual)
+    if not linucb:
+        return mean
+    width_sq = jnp.maximum(rows[:, j], 0.0)
+    return mean - jnp.asarray(hp.alpha, jnp.float32) * jnp.sqrt(width_sq)
+
+
+def pooled_form_of(
+    bandit: Bandit, pool_size: int, even_if_wider: bool = False
+) -> Bandit | None:
+    """The pooled form of a dense learner, or None where it has none.
+
+    None for other algorithms, for learners that store A (refactor=True: their
+    refresh re-factorises, which the pooled form has no use for), and, unless
+    `even_if_wider`, when the pool is not narrower than the augmented width
+    (m >= d'), where it saves no memory.
+    """
+    opts = dict(bandit.options)
+    if bandit.takes_index or bandit.name not in ALGORITHMS or opts.get("refactor"):
+        return None
+    bias = bool(opts.get("bias", True))
+    if pool_size >= bandit.dim + int(bias) and not even_if_wider:
+        return None
+    kwargs = dict(bias=bias)
+    if bandit.name == "egreedy":
+        kwargs["importance_weighted"] = bool(opts.get("importance_weighted", True))
+    return make_pooled(bandit.name, bandit.num_arms, bandit.dim, pool_size, **kwargs)
