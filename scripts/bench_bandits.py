@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 from mjx_bite import bandits, sweep  # noqa: E402
 from mjx_bite import run as runner  # noqa: E402
-from mjx_bite.bandits import linucb, reference  # noqa: E402
+from mjx_bite.bandits import linucb, pooled, reference  # noqa: E402
 from mjx_bite.synthetic import make_synthetic  # noqa: E402
 
 K = 6
@@ -50,8 +50,14 @@ def parse(argv: list[str]) -> argparse.Namespace:
     )  # fmt: skip
     p.add_argument(
         "--algorithms", default="linucb,egreedy",
-        help="names (as sweeps make them), or linucb:FORM to time one of "
-        "linucb.UPDATE_FORMS (e.g. linucb:set,linucb:deferred for a same-run A/B)",
+        help="names (as sweeps make them), linucb:FORM to time one of "
+        "linucb.UPDATE_FORMS (e.g. linucb:set,linucb:deferred for a same-run A/B), "
+        "or NAME:pooled for the learner in pool coordinates (bandits/pooled.py)",
+    )  # fmt: skip
+    p.add_argument(
+        "--pool", type=int, default=1024,
+        help="m, distinct contexts of the synthetic bandit (the pooled form's width; "
+        "the full-scale sweep's unseen foods have m = 960)",
     )  # fmt: skip
     p.add_argument("--steps", type=int, default=64 if cpu else 256, help="rounds T")
     p.add_argument("--budget-gb", type=float, help="largest learner state to run")
@@ -70,14 +76,16 @@ def parse(argv: list[str]) -> argparse.Namespace:
     for name in args.algorithms:
         base, _, form = name.partition(":")
         if base not in bandits.ALGORITHMS or (
-            form and (base != "linucb" or form not in linucb.UPDATE_FORMS)
+            form
+            and form != "pooled"
+            and (base != "linucb" or form not in linucb.UPDATE_FORMS)
         ):
             p.error(
-                f"--algorithms: {name!r} is not one of {sorted(bandits.ALGORITHMS)} "
-                f"or linucb:FORM with FORM in {linucb.UPDATE_FORMS}"
+                f"--algorithms: {name!r} is not one of {sorted(bandits.ALGORITHMS)}, "
+                f"NAME:pooled, or linucb:FORM with FORM in {linucb.UPDATE_FORMS}"
             )
-    if min(args.dims + args.learners + [args.steps]) < 1:
-        p.error("dims, learners and steps must be positive")
+    if min(args.dims + args.learners + [args.steps, args.pool]) < 1:
+        p.error("dims, learners, steps and pool must be positive")
     if args.budget_gb is None:  # accelerators report their memory; CPU: 4 GB
         limit = (jax.devices()[0].memory_stats() or {}).get("bytes_limit")
         args.budget_gb = 0.4 * limit / 1e9 if limit else 4.0
@@ -109,32 +117,44 @@ def random_prior(dim: int, rows: int = 300) -> bandits.Prior:
     return bandits.prior_from_data(contexts, actions, losses, num_arms=K)
 
 
+def make_learner(name: str, dim: int, pool: int) -> bandits.Bandit:
+    """The learner as sweeps make it (LinUCB's update_form "auto"), unless
+    linucb:FORM names a write-back, or NAME:pooled its pool-coordinate form."""
+    base, _, form = name.partition(":")
+    options = {"update_form": form} if form and form != "pooled" else {}
+    learner = bandits.make_for_runner(base, K, dim, **options)
+    if form == "pooled":
+        learner = pooled.pooled_form_of(learner, pool, even_if_wider=True)
+    return learner
+
+
 def bench_jax(
-    name: str, dim: int, num: int, steps: int, min_seconds: float, init: str = ""
-):
+    name: str, dim: int, num: int, steps: int, min_seconds: float, init: str = "",
+    pool: int = 1024,
+):  # fmt: skip
     """(compile seconds, seconds per call of L learners x T rounds).
 
     init "": no warm start (jit(vmap(run))); "own" / "shared": a warm-started
     chunk as sweeps run it, every learner initialising itself or one shared state.
     """
-    env, params = make_synthetic(jax.random.key(0), dim, K, pool_size=1024)
-    base, _, form = name.partition(":")
-    # as sweeps make it (LinUCB's update_form "auto"), unless linucb:FORM
-    options = {"update_form": form} if form else {}
-    learner = bandits.make_for_runner(base, K, dim, **options)
+    env, params = make_synthetic(jax.random.key(0), dim, K, pool_size=pool)
+    learner = make_learner(name, dim, pool)
     run = runner.make_run(learner, env, steps, checkpoints=(steps,))
     hp = bandits.Hyper(
         **{k: jnp.full((num,), v, jnp.float32) for k, v in HYPER.items()}
     )
+    prior = random_prior(dim) if init else None
+    if learner.takes_index:  # a pooled learner starts from the pool and the prior
+        prior = pooled.Pool(params.pool, prior)
     if init:
         run_chunk = sweep.make_chunk_runner(learner, run, 0, init == "shared")
         distinct = bandits.Hyper(*(leaf[:1] for leaf in hp))  # one grid point
-        args = (params, hp, jnp.arange(num, dtype=jnp.uint32), random_prior(dim))
+        args = (params, hp, jnp.arange(num, dtype=jnp.uint32), prior)
         args += (distinct, jnp.zeros((num,), jnp.int32))
         fn = jax.jit(run_chunk)
     else:
-        args = (params, hp, jax.random.split(jax.random.key(1), num))
-        fn = jax.jit(jax.vmap(run, in_axes=(None, 0, 0)))
+        args = (params, hp, jax.random.split(jax.random.key(1), num), prior)
+        fn = jax.jit(jax.vmap(run, in_axes=(None, 0, 0, None)))
     start = time.perf_counter()
     fn = fn.lower(*args).compile()
     compile_s = time.perf_counter() - start
@@ -194,7 +214,8 @@ def main(argv: list[str]) -> None:
         f"{args.budget_gb:.3g} GB; `scripts/bench_bandits.py {' '.join(argv)}`",
         "- learner-steps/s = L * T / (median seconds per call), compile excluded; "
         "NumPy: float64 reference, one learner after another; GB/s (LinUCB): "
-        "(K+1)(d+1)^2 * 4 bytes per learner-step; compile s "
+        "(K+1)(d+1)^2 * 4 bytes per learner-step, pooled (2 m^2 + 2 K m) * 4 "
+        f"(m = {args.pool} pool rows); compile s "
         f"{'without' if args.no_compile_cache else 'with'} the persistent cache",
         "",
         "| algorithm | d | L | state MB | compile s | s/call | learner-steps/s "
@@ -212,17 +233,24 @@ def main(argv: list[str]) -> None:
                 refs[base, dim] = bench_reference(base, dim, args.ref_seconds)
             ref = refs[base, dim]
             for num in args.learners:
-                state = K * (dim + 1) ** 2 * 4 * num
+                learner = make_learner(name, dim, args.pool)
+                state = sweep.state_bytes(learner) * num
                 cell = f"| {label} | {dim} | {num} | {state / 1e6:,.1f} |"
                 if state > args.budget_gb * 1e9:
                     lines.append(f"{cell} over budget | | | | | |")
                     continue
                 comp, per_call = bench_jax(
-                    name, dim, num, args.steps, args.min_seconds, init
+                    name, dim, num, args.steps, args.min_seconds, init, args.pool
                 )
                 rate = num * args.steps / per_call
                 results[label, dim, num] = (rate, ref)
-                gbs = (K + 1) * (dim + 1) ** 2 * 4 * rate / 1e9
+                m = args.pool
+                step_bytes = (
+                    (2 * m * m + 2 * K * m) * 4
+                    if learner.takes_index
+                    else ((K + 1) * (dim + 1) ** 2 * 4)
+                )
+                gbs = step_bytes * rate / 1e9
                 gbs = f"{gbs:.1f}" if base == "linucb" else ""
                 lines.append(
                     f"{cell} {comp:.1f} | {per_call:.4f} | {rate:,.0f} | {ref:,.0f} | "
