@@ -301,13 +301,16 @@ def make_logged_env(dim: int, num_arms: int = 6, horizon: int | None = None) -> 
     def observe(key, params: LoggedParams, perm, t):
         del key
         row = perm[t % perm.shape[0]]
-        return Round(params.features[row], params.imputed[row], row)
+        return Round(params.features[row], params.imputed[row], row, index=row)
 
     def loss(key, params: LoggedParams, perm, rnd: Round, action):
         del key, perm
         return params.imputed[rnd.info, action]
 
-    return Env(num_arms, dim, reset, observe, loss)
+    def context_pool(params: LoggedParams):
+        return np.asarray(params.features)
+
+    return Env(num_arms, dim, reset, observe, loss, context_pool)
 
 
 def build_logged(

@@ -112,3 +112,28 @@ def test_runs_in_run_grid():
     assert m.regret.shape == (6, 2)
     assert np.isfinite(m.regret).all() and (m.regret[:, 1] >= -1e-6).all()
     np.testing.assert_array_equal(m.action_counts.sum(1), 5)
+
+
+def test_pooled_replay_equals_dense():
+    """The logged rows are the context pool: a pooled grid replays like the dense."""
+    params = logged_params(data(), "dr")
+    env = make_logged_env(2, horizon=6)
+    np.testing.assert_array_equal(env.context_pool(params), X)
+    grid = build_grid("egreedy", {"epsilon": (0.0, 0.5)}, 4, bandits.Hyper(reg=1.0))
+    bandit = bandits.make_for_runner("egreedy", 6, 2)
+    runs = [
+        run_grid(
+            bandit,
+            env,
+            params,
+            grid,
+            6,
+            checkpoints=(6,),
+            progress=False,
+            record=True,
+            pool_form=form,
+        )
+        for form in ("dense", "pooled")
+    ]
+    np.testing.assert_array_equal(runs[0].actions, runs[1].actions)
+    np.testing.assert_allclose(runs[0].regret, runs[1].regret, atol=1e-5)
