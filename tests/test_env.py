@@ -144,7 +144,8 @@ def test_instances_without_a_valid_rollout_leave_the_schedule(caplog):
 def test_context_pool_rows_and_pooled_learners():
     """The pool holds the instances the schedule shows; Round.index is the row
     of the round's context in it, and a pooled grid takes the dense one's actions."""
-    from mjx_bite.sweep import build_grid, run_grid
+    from mjx_bite.sweep import build_grid
+    from tests.forms import assert_forms_agree
 
     food, success, valid, features = small_table()
     sched = make_schedule(food, NAMES, [("apple", 2), ("banana_ripe", 3)])
@@ -160,18 +161,4 @@ def test_context_pool_rows_and_pooled_learners():
         assert int(params.shown[rnd.index]) == int(rnd.info)
     grid = build_grid("linucb", dict(alpha=(0.1, 2.0)), num_seeds=4)
     bandit = bandits.make_for_runner("linucb", 6, 3)
-    runs = [
-        run_grid(
-            bandit,
-            env,
-            params,
-            grid,
-            40,
-            checkpoints=(40,),
-            progress=False,
-            record=True,
-            pool_form=form,
-        )
-        for form in ("dense", "pooled")
-    ]
-    np.testing.assert_array_equal(runs[0].actions, runs[1].actions)
+    assert_forms_agree(bandit, env, params, grid, 40)

@@ -11,6 +11,7 @@ from mjx_bite.env import build_logged, logged_params, make_logged_env
 from mjx_bite.logged import LoggedData, save_logged
 from mjx_bite.run import make_run, split_run_key
 from mjx_bite.sweep import build_grid, run_grid
+from tests.forms import assert_forms_agree
 
 # Two foods, uniform logging over K = 6 (p = 1/6).
 FOOD = np.array(["apple", "apple", "apple", "apple", "carrot", "carrot"])
@@ -121,19 +122,4 @@ def test_pooled_replay_equals_dense():
     np.testing.assert_array_equal(env.context_pool(params), X)
     grid = build_grid("egreedy", {"epsilon": (0.0, 0.5)}, 4, bandits.Hyper(reg=1.0))
     bandit = bandits.make_for_runner("egreedy", 6, 2)
-    runs = [
-        run_grid(
-            bandit,
-            env,
-            params,
-            grid,
-            6,
-            checkpoints=(6,),
-            progress=False,
-            record=True,
-            pool_form=form,
-        )
-        for form in ("dense", "pooled")
-    ]
-    np.testing.assert_array_equal(runs[0].actions, runs[1].actions)
-    np.testing.assert_allclose(runs[0].regret, runs[1].regret, atol=1e-5)
+    assert_forms_agree(bandit, env, params, grid, 6, atol=1e-5)

@@ -7,9 +7,10 @@ import pytest
 
 from mjx_bite import bandits
 from mjx_bite.bandits import pooled, reference
-from mjx_bite.run import Env, log_checkpoints
-from mjx_bite.sweep import build_grid, choose_form, run_grid, state_bytes
+from mjx_bite.run import Env
+from mjx_bite.sweep import build_grid, choose_form, state_bytes
 from mjx_bite.synthetic import make_synthetic
+from tests.forms import assert_forms_agree
 
 K, D, M, T = 6, 24, 10, 150
 
@@ -101,23 +102,7 @@ def test_run_grid_pooled_equals_dense(name, warm):
     grid = build_grid(name, axes, num_seeds=3)
     prior = _history()[3] if warm else None
     bandit = bandits.make_for_runner(name, K, D)
-    runs = {
-        form: run_grid(
-            bandit,
-            env,
-            params,
-            grid,
-            T,
-            checkpoints=log_checkpoints(T, 5),
-            prior=prior,
-            progress=False,
-            record=True,
-            pool_form=form,
-        )
-        for form in ("dense", "pooled")
-    }
-    np.testing.assert_array_equal(runs["pooled"].actions, runs["dense"].actions)
-    np.testing.assert_allclose(runs["pooled"].regret, runs["dense"].regret, atol=1e-4)
+    assert_forms_agree(bandit, env, params, grid, T, prior)
     chosen, arg = choose_form(bandit, env, params, prior, "auto")
     assert chosen.takes_index and isinstance(arg, pooled.Pool)
     assert state_bytes(chosen) == 4 * K * (M * M + 2 * M) < state_bytes(bandit)
