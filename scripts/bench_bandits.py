@@ -129,16 +129,17 @@ def make_learner(name: str, dim: int, pool: int) -> bandits.Bandit:
 
 
 def bench_jax(
-    name: str, dim: int, num: int, steps: int, min_seconds: float, init: str = "",
-    pool: int = 1024,
+    learner: bandits.Bandit, num: int, steps: int, min_seconds: float,
+    init: str = "", pool: int = 1024,
 ):  # fmt: skip
     """(compile seconds, seconds per call of L learners x T rounds).
 
+    learner: from make_learner, over a synthetic bandit of `pool` contexts.
     init "": no warm start (jit(vmap(run))); "own" / "shared": a warm-started
     chunk as sweeps run it, every learner initialising itself or one shared state.
     """
+    dim = learner.dim
     env, params = make_synthetic(jax.random.key(0), dim, K, pool_size=pool)
-    learner = make_learner(name, dim, pool)
     run = runner.make_run(learner, env, steps, checkpoints=(steps,))
     hp = bandits.Hyper(
         **{k: jnp.full((num,), v, jnp.float32) for k, v in HYPER.items()}
@@ -240,7 +241,7 @@ def main(argv: list[str]) -> None:
                     lines.append(f"{cell} over budget | | | | | |")
                     continue
                 comp, per_call = bench_jax(
-                    name, dim, num, args.steps, args.min_seconds, init, args.pool
+                    learner, num, args.steps, args.min_seconds, init, args.pool
                 )
                 rate = num * args.steps / per_call
                 results[label, dim, num] = (rate, ref)
