@@ -33,6 +33,10 @@ PAUSE = 0.1  # s
 LIFT = 0.06  # m
 LIFT_TIME = 0.35  # s
 DEPTH_FRACTION = 0.75  # of the item's height
+# The fork pushes at least this far below the item's top unless the support
+# stops it first: a thin item on the hard plate is pinned against it, while on
+# a leaf (background `give` > 0) the tines pass through the item into the leaf.
+MIN_PUSH = 0.008  # m
 MIN_FLOOR_GAP = 0.0015  # m, tips stop this far above the plate
 MAX_TINE_DEPTH = 0.8  # of the tine length (the fork neck never enters)
 
@@ -100,6 +104,7 @@ def plan(
     top: jax.Array,
     height: jax.Array,
     noise: ExecNoise,
+    give: jax.Array | float = 0.0,
 ) -> Plan:
     """Fork trajectory of one action on one item.
 
@@ -110,6 +115,8 @@ def plan(
       top: [] height of the item's top above the plate (m).
       height: [] item height (m).
       noise: execution noise.
+      give: [] m the support lets the tips pass below its surface (0 on the
+        plate; see scene.Background).
 
     Returns:
       The Plan.
@@ -120,7 +127,8 @@ def plan(
     heading = yaw + jnp.where(roll == 1, jnp.pi / 2, 0.0) + noise.roll
     rot = fork_rotation(heading, tilt)
     axis = rot[:, 2]
-    depth = jnp.minimum(DEPTH_FRACTION * height + noise.depth, height - MIN_FLOOR_GAP)
+    push = jnp.maximum(DEPTH_FRACTION * height, MIN_PUSH) + noise.depth
+    depth = jnp.minimum(push, height - MIN_FLOOR_GAP + give)
     depth = jnp.clip(depth, 0.001, MAX_TINE_DEPTH * 0.025 * jnp.cos(tilt))
     end = jnp.concatenate([xy + noise.xy, (top - depth)[None]])
     direction = jnp.where(along_tines, axis, jnp.array([0.0, 0.0, -1.0]))

@@ -6,9 +6,10 @@ shrunk to a point at the body centre, where they touch nothing), the plate is
 a plane (MJX-JAX has no ellipsoid-box collision), the plate rim of the `wall`
 background is a vertical plane beside the item on the side away from the
 plate's centre, placed per rollout (parked far away otherwise), and the
-`lettuce` background is a compliant, slippery support: softer contact and
-lower friction on the same plane. All of these are per-rollout Model fields,
-so no background or food needs a recompile.
+`lettuce` background is a compliant leaf on the same plane: softer contact,
+more grip, and a few mm of give that the tines can pierce into (so a thin item
+on a leaf is skewered through, where the plate would stop the tips). All of
+these are per-rollout fields, so no background or food needs a recompile.
 
 Fork modes (structural, one compiled program each): ``"fork"`` is a dynamic
 fork welded to a scripted mocap target (fast); ``"arm"`` is the JACO-like
@@ -55,6 +56,9 @@ class Background(NamedTuple):
     solimp: tuple[float, float, float]  # impedance d0, dwidth, width (m)
     friction_scale: float  # multiplies the item's plate friction
     wall: bool  # a rim beside the item blocks sliding away
+    # m the fork can push its tips below the support's surface: 0 for the
+    # glazed plate, a few mm for a leaf that the tines pierce
+    give: float = 0.0
 
 
 DEFAULT_BACKGROUNDS = {
@@ -63,7 +67,7 @@ DEFAULT_BACKGROUNDS = {
     # a leaf: a few mm of springy give; the item settles into it, and the
     # conforming leaf grips it better than the bare glazed plate (a softer
     # time constant than 0.012 s lets held items creep across the leaf)
-    "lettuce": Background((0.012, 0.8), (0.6, 0.95, 0.003), 1.3, False),
+    "lettuce": Background((0.012, 0.8), (0.6, 0.95, 0.003), 1.3, False, 0.004),
 }
 
 
@@ -269,4 +273,5 @@ def background_arrays(backgrounds: dict[str, Background] | None = None) -> dict:
         "solimp": np.array([r.solimp for r in rows], np.float32),
         "friction_scale": np.array([r.friction_scale for r in rows], np.float32),
         "wall": np.array([r.wall for r in rows], np.bool_),
+        "give": np.array([r.give for r in rows], np.float32),
     }

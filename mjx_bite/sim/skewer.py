@@ -33,7 +33,7 @@ from mjx_bite.sim.randomize import Instances
 
 # Bump whenever the tine model, the rollout or the instance sampling changes
 # what an attempt returns: it is part of every outcome-table cache key.
-MODEL_REVISION = 4
+MODEL_REVISION = 5
 NUM_HAPTIC = 64  # samples of the haptic trace
 EPISODE_TIME = 1.15  # s
 SUCCESS_LIFT = 0.5 * actions.LIFT  # m the item's centre must rise
@@ -223,7 +223,8 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
     def attempt(key: jax.Array, inst: Instances, action: jax.Array) -> Outcome:
         noise = actions.sample_noise(key, params.noise)
         z0 = inst.half_size[2]
-        p = actions.plan(action, inst.xy, inst.yaw, 2.0 * z0, 2.0 * z0, noise)
+        give = jnp.asarray(params.backgrounds["give"])[inst.background]
+        p = actions.plan(action, inst.xy, inst.yaw, 2.0 * z0, 2.0 * z0, noise, give)
         m = instance_model(scn, params.backgrounds, inst, p)
         d = _mjx(mjx.make_data, m)
         yaw_q = jnp.stack(

@@ -94,6 +94,32 @@ def test_roll_sets_tine_row_relative_to_major_axis():
         assert abs(abs(np.dot(np.asarray(p.rot[:, 0]), major)) - expect) < 1e-5
 
 
+def test_insertion_depth_stops_at_the_support():
+    """The plate stops the tips above it; a leaf with give lets them pierce through."""
+    noise = actions.ExecNoise(jnp.zeros(2), jnp.zeros(()), jnp.zeros(()), jnp.zeros(()))
+
+    def tip_height(height, give, action=0):
+        p = actions.plan(
+            jnp.int32(action),
+            jnp.zeros(2),
+            jnp.float32(0.0),
+            jnp.float32(height),
+            jnp.float32(height),
+            noise,
+            jnp.float32(give),
+        )
+        return float(p.end[2])  # tips' centre above the support's surface
+
+    for action in range(6):
+        # thin item (3 mm): pinned on the plate, pierced through on a 4 mm leaf
+        assert tip_height(0.003, 0.0, action) == pytest.approx(actions.MIN_FLOOR_GAP)
+        assert tip_height(0.003, 0.004, action) < 0.0
+        # thick item: the depth fraction decides and the support does not matter
+        thick = tip_height(0.03, 0.0, action)
+        assert thick == tip_height(0.03, 0.004, action)
+        assert thick > 0.005
+
+
 def test_tine_lengths_through_primitives():
     eye = jnp.eye(3)
     half = jnp.array([0.02, 0.015, 0.01])
