@@ -63,19 +63,31 @@ per cell 0.302 / 0.356 / 0.208 / 0.280 / 0.345 -> 0.265 / 0.339 / 0.202 / 0.251
 (apple and celery stay wrong: simulated TA still beats VS). Apple's fitted
 plate friction, 0.83, is an effective parameter, like carrot's. kale's fit was
 worse again (0.233 -> 0.238) and is not kept; celery is no longer hand-set.
-This library at the fidelity scale (64 instances x 4 seeds per cell, 87,552
+Before model revision 5 (below), this library at the fidelity scale (64
+instances x 4 seeds per cell, 87,552
 rollouts, 0 NaN; `mjx-bite simulate --config.num_instances=64
 --config.num_seeds=4`, then scripts/sim_report.py): pooled MAE 0.174 (target
 0.10), per-background MAE 0.226, best pitch right for 11 of 16 (apple, celery,
 grape, honeydew and spinach wrong), banana TA isolated / wall 0.30 / 0.49,
 banana_ripe VS / TV / TA 0.04 / 0.11 / 0.82, banana_unripe 0.54 / 0.20 / 0.46
 (paper 0.33 / 0.27 / 0.30).
-The GPU run (population 16, 8 instances per cell) is still to come. kale's and
-banana_ripe's fits predate model revision 4, which moved the `wall` background's
+Model revision 5 made the insertion force-limited: the fork pushes at least
+8 mm below the item's top unless the support stops it, and a lettuce leaf lets
+the tips 4 mm into it, so thin items on a leaf are pierced through while the
+plate pins them (robot: kale VS 0 isolated, 0.7 on lettuce). bell_pepper, kale
+and lettuce were refitted after it on CPU (`--foods
+kale,spinach,lettuce,bell_pepper`, 14 generations at population 8 with 4
+instances): per-background MAE on the default table (8 independent instances
+per cell) 0.347 / 0.219 / 0.286 -> 0.296 / 0.178 / 0.278. spinach's fit was
+worse (0.189 -> 0.236: it learned to hold on the leaf, but also at TA and by
+the rim) and is not kept. Over all foods the default table's pooled MAE went
+from 0.172 (revision 4) to 0.168, the per-background MAE from 0.234 to 0.229.
+The GPU run (population 16, 8 instances per cell) is still to come. banana_ripe's
+fit predates model revision 4, which moved the `wall` background's
 rim to the item's side away from the plate's centre (before, it stood wherever
 the tilt pushed); on the default table that lowered simulated TA at the wall
 from 0.74 to 0.55 (robot: 0.38) and the per-background MAE from 0.262 to 0.252.
-scripts/calibrate.py fits them; scripts/apply_fit.py writes a fit in here.
+scripts/calibrate.py fits it; scripts/apply_fit.py writes a fit in here.
 """
 
 from ml_collections import config_dict
@@ -107,12 +119,12 @@ FOODS = {
         shape="box",
         half_size=(0.02, 0.008, 0.003),
         density=600.0,
-        friction=0.2671,
-        pen_pressure=7.481e05,
-        shaft_shear=795.6,
-        bearing=8094.0,
-        support=0.1285,
-        damage_len=0.01909,
+        friction=0.1419,
+        pen_pressure=1.353e06,
+        shaft_shear=597.3,
+        bearing=6628.0,
+        support=0.1595,
+        damage_len=0.0208,
     ),
     "broccoli": dict(
         shape="ellipsoid",
@@ -206,12 +218,12 @@ FOODS = {
         shape="box",
         half_size=(0.025, 0.02, 0.003),
         density=300.0,
-        friction=0.2001,
-        pen_pressure=4.084e05,
-        shaft_shear=226.5,
-        bearing=8949.0,
-        support=0.2068,
-        damage_len=0.001457,
+        friction=0.1985,
+        pen_pressure=5.166e05,
+        shaft_shear=348.6,
+        bearing=3.492e04,
+        support=0.2209,
+        damage_len=0.001185,
     ),
     "kiwi": dict(
         shape="ellipsoid",
@@ -228,12 +240,12 @@ FOODS = {
         shape="box",
         half_size=(0.025, 0.02, 0.002),
         density=250.0,
-        friction=0.223,
-        pen_pressure=8.128e04,
-        shaft_shear=535.7,
-        bearing=1.438e04,
-        support=0.08422,
-        damage_len=0.001139,
+        friction=0.8486,
+        pen_pressure=6.769e04,
+        shaft_shear=367.8,
+        bearing=2.980e04,
+        support=0.08387,
+        damage_len=0.007669,
     ),
     "pineapple": dict(
         shape="box",
