@@ -82,6 +82,11 @@ per cell) 0.347 / 0.219 / 0.286 -> 0.296 / 0.178 / 0.278. spinach's fit was
 worse (0.189 -> 0.236: it learned to hold on the leaf, but also at TA and by
 the rim) and is not kept. Over all foods the default table's pooled MAE went
 from 0.172 (revision 4) to 0.168, the per-background MAE from 0.234 to 0.229.
+At the fidelity scale (64 x 4, 87,552 rollouts, 0 NaN; 43.5 min on the 2-core
+CPU) this library gives: pooled MAE 0.166, per-background MAE 0.219, best
+pitch right for 11 of 16 (apple, grape, honeydew, lettuce and spinach wrong),
+banana TA isolated / wall 0.30 / 0.49, banana_ripe VS / TV / TA 0.04 / 0.11 /
+0.82, banana_unripe 0.54 / 0.20 / 0.46 (paper 0.33 / 0.27 / 0.30).
 The GPU run (population 16, 8 instances per cell) is still to come. banana_ripe's
 fit predates model revision 4, which moved the `wall` background's
 rim to the item's side away from the plate's centre (before, it stood wherever
