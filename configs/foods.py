@@ -71,7 +71,7 @@ rollouts, 0 NaN; `mjx-bite simulate --config.num_instances=64
 grape, honeydew and spinach wrong), banana TA isolated / wall 0.30 / 0.49,
 banana_ripe VS / TV / TA 0.04 / 0.11 / 0.82, banana_unripe 0.54 / 0.20 / 0.46
 (paper 0.33 / 0.27 / 0.30).
-Model revision 5 made the insertion force-limited: the fork pushes at least
+Model revision 5 made the insertion depth support-limited: the fork pushes at least
 8 mm below the item's top unless the support stops it, and a lettuce leaf lets
 the tips 4 mm into it, so thin items on a leaf are pierced through while the
 plate pins them (robot: kale VS 0 isolated, 0.7 on lettuce). bell_pepper, kale
