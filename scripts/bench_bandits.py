@@ -233,8 +233,14 @@ def main(argv: list[str]) -> None:
             if (base, dim) not in refs:
                 refs[base, dim] = bench_reference(base, dim, args.ref_seconds)
             ref = refs[base, dim]
+            learner = make_learner(name, dim, args.pool)
+            m = args.pool  # bytes a LinUCB learner-step reads and writes
+            step_bytes = (
+                (2 * m * m + 2 * K * m) * 4
+                if learner.takes_index
+                else ((K + 1) * (dim + 1) ** 2 * 4)
+            )
             for num in args.learners:
-                learner = make_learner(name, dim, args.pool)
                 state = sweep.state_bytes(learner) * num
                 cell = f"| {label} | {dim} | {num} | {state / 1e6:,.1f} |"
                 if state > args.budget_gb * 1e9:
@@ -245,12 +251,6 @@ def main(argv: list[str]) -> None:
                 )
                 rate = num * args.steps / per_call
                 results[label, dim, num] = (rate, ref)
-                m = args.pool
-                step_bytes = (
-                    (2 * m * m + 2 * K * m) * 4
-                    if learner.takes_index
-                    else ((K + 1) * (dim + 1) ** 2 * 4)
-                )
                 gbs = step_bytes * rate / 1e9
                 gbs = f"{gbs:.1f}" if base == "linucb" else ""
                 lines.append(
