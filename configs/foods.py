@@ -87,6 +87,8 @@ CPU) this library gives: pooled MAE 0.166, per-background MAE 0.219, best
 pitch right for 11 of 16 (apple, grape, honeydew, lettuce and spinach wrong),
 banana TA isolated / wall 0.30 / 0.49, banana_ripe VS / TV / TA 0.04 / 0.11 /
 0.82, banana_unripe 0.54 / 0.20 / 0.46 (paper 0.33 / 0.27 / 0.30).
+Model revision 6 changed no outcome (successes and summary features are bitwise
+those of revision 5), so these figures hold for it.
 The GPU run (population 16, 8 instances per cell) is still to come. banana_ripe's
 fit predates model revision 4, which moved the `wall` background's
 rim to the item's side away from the plate's centre (before, it stood wherever

@@ -33,7 +33,10 @@ from mjx_bite.sim.randomize import Instances
 
 # Bump whenever the tine model, the rollout or the instance sampling changes
 # what an attempt returns: it is part of every outcome-table cache key.
-MODEL_REVISION = 5
+# Revision 6 only dropped the full forward before the first step: successes and
+# every summary feature are bitwise those of revision 5, the haptic trace's
+# first sample differs by at most 1.2e-4 N.
+MODEL_REVISION = 6
 NUM_HAPTIC = 64  # samples of the haptic trace
 EPISODE_TIME = 1.15  # s
 SUCCESS_LIFT = 0.5 * actions.LIFT  # m the item's centre must rise
@@ -250,7 +253,12 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
                 mocap_pos=d.mocap_pos.at[scn.mocap].set(p.start),
                 mocap_quat=d.mocap_quat.at[scn.mocap].set(p.quat),
             )
-        d = _mjx(mjx.forward, m, d)
+        # Before the first step only the kinematics (xpos, xmat) are read: the
+        # tines start above the item, so no tendon limit depends on a force, and
+        # at rest ten_velocity is exactly 0. A full mjx.forward here would be a
+        # second copy of collision and solver in the program, doubling the time
+        # to trace it and adding two thirds to the time to compile it.
+        d = _mjx(mjx.kinematics, m, d)
         insert_end = p.insert_time + actions.PAUSE
 
         def step(c: _Carry, _):
