@@ -35,7 +35,7 @@ from mjx_bite.sim.randomize import Instances
 # what an attempt returns: it is part of every outcome-table cache key.
 # Revision 6 only dropped the full forward before the first step: successes and
 # every summary feature are bitwise those of revision 5, the haptic trace's
-# first sample differs by at most 1.2e-4 N.
+# first sample differs by at most 1.1e-4 N on the default table.
 MODEL_REVISION = 6
 NUM_HAPTIC = 64  # samples of the haptic trace
 EPISODE_TIME = 1.15  # s
@@ -268,8 +268,8 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
         # Before the first step only the kinematics (xpos, xmat) are read: the
         # tines start above the item, so no tendon limit depends on a force, and
         # at rest ten_velocity is exactly 0. A full mjx.forward here would be a
-        # second copy of collision and solver in the program, doubling the time
-        # to trace it and adding two thirds to the time to compile it.
+        # second copy of collision and solver in the program, more than doubling
+        # the time to trace it and nearly doubling the time to compile it.
         d = _mjx(mjx.kinematics, m, d)
         insert_end = p.insert_time + actions.PAUSE
 
