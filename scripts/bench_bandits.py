@@ -234,7 +234,8 @@ def main(argv: list[str]) -> None:
                 refs[base, dim] = bench_reference(base, dim, args.ref_seconds)
             ref = refs[base, dim]
             learner = make_learner(name, dim, args.pool)
-            m = args.pool  # bytes a LinUCB learner-step reads and writes
+            # bytes a LinUCB learner-step reads and writes (pooled: m = pool width)
+            m = args.pool
             step_bytes = (
                 (2 * m * m + 2 * K * m) * 4
                 if learner.takes_index
