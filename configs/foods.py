@@ -89,6 +89,20 @@ banana TA isolated / wall 0.30 / 0.49, banana_ripe VS / TV / TA 0.04 / 0.11 /
 0.82, banana_unripe 0.54 / 0.20 / 0.46 (paper 0.33 / 0.27 / 0.30).
 Model revision 6 changed no outcome (successes and summary features are bitwise
 those of revision 5), so these figures hold for it.
+grape and lettuce were refitted after it on CPU (`--foods apple,grape,lettuce
+--population 8 --instances 4 --generations 14 --seed 7`), from a start with 3x
+(grape) and 5x (lettuce) the cutting pressure and 0.6x the plate friction: a
+probe had shown that a harder tip makes tilted-angled insertion push these items
+across the plate, as on the robot, a basin the search from the old values did
+not reach. On 24 independent instances x 2 seeds per cell (key 11) their
+per-background MAE went from 0.304 / 0.218 to 0.282 / 0.204 (pooled 0.252 /
+0.190 -> 0.215 / 0.188); apple's fit (0.261 -> 0.255 per background, but
+0.152 -> 0.204 pooled) is not kept. The fitted plate frictions, 0.15 (grape)
+and 0.29 (lettuce), are those of a wet skin and a wet leaf. At the fidelity
+scale (64 x 4, 0 NaN; 30 min on the 2-core CPU) the library now gives: pooled
+MAE 0.162, per-background MAE 0.214, best pitch right for 11 of 16 (the same
+five wrong: grape's simulated VS90 0.87 now beats its TV90 0.66, robot 0.77 /
+0.87), banana and both banana_* figures unchanged.
 The GPU run (population 16, 8 instances per cell) is still to come. banana_ripe's
 fit predates model revision 4, which moved the `wall` background's
 rim to the item's side away from the plate's centre (before, it stood wherever
@@ -203,12 +217,12 @@ FOODS = {
         shape="ellipsoid",
         half_size=(0.011, 0.009, 0.009),
         density=1080.0,
-        friction=0.5727,
-        pen_pressure=2.260e05,
-        shaft_shear=303.3,
-        bearing=5.318e05,
-        support=0.1067,
-        damage_len=0.002899,
+        friction=0.1482,
+        pen_pressure=3.594e05,
+        shaft_shear=466.6,
+        bearing=7.397e04,
+        support=0.05852,
+        damage_len=0.03893,
     ),
     "honeydew": dict(
         shape="box",
@@ -247,12 +261,12 @@ FOODS = {
         shape="box",
         half_size=(0.025, 0.02, 0.002),
         density=250.0,
-        friction=0.8486,
-        pen_pressure=6.769e04,
-        shaft_shear=367.8,
-        bearing=2.980e04,
-        support=0.08387,
-        damage_len=0.007669,
+        friction=0.2909,
+        pen_pressure=1.053e06,
+        shaft_shear=357.1,
+        bearing=6.134e04,
+        support=0.1778,
+        damage_len=0.008428,
     ),
     "pineapple": dict(
         shape="box",
