@@ -18,7 +18,10 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from mjx_bite.io import atomic_write_text  # noqa: E402
 
 FOODS_FILE = pathlib.Path(__file__).resolve().parents[1] / "configs/foods.py"
+# what a fit json without a "params" list (older calibrate.py runs) fitted
 FITTED = ("pen_pressure", "shaft_shear", "bearing", "support", "damage_len", "friction")
+# FoodSpec fields with a default: an entry may omit them, a fit then adds them
+OPTIONAL = ("strength_spread", "size_spread")
 
 
 def _number(v: float) -> str:
@@ -29,21 +32,29 @@ def _number(v: float) -> str:
     return repr(float(f"{v:.4g}"))
 
 
-def apply_fit(text: str, fit: dict[str, dict[str, float]]) -> str:
-    """configs/foods.py source with the fitted values of `fit` substituted."""
+def apply_fit(
+    text: str, fit: dict[str, dict[str, float]], params: tuple[str, ...] = FITTED
+) -> str:
+    """configs/foods.py source with the fitted values of `fit` substituted.
+
+    Only the fields in params change; an OPTIONAL field missing from an
+    entry is added as its last line.
+    """
     for food, values in fit.items():
         start = re.search(rf'^    "{re.escape(food)}": dict\(\n', text, re.M)
         if start is None:
             raise ValueError(f"{food!r} has no entry in configs/foods.py")
         end = text.index("\n    ),\n", start.end())
         block = text[start.end() : end]
-        for name in FITTED:
+        for name in params:
             block, n = re.subn(
                 rf"^(\s+{name}=)[^,\n]+,",
                 lambda m, v=values[name]: f"{m.group(1)}{_number(v)},",
                 block,
                 flags=re.M,
             )
+            if n == 0 and name in OPTIONAL:
+                block, n = f"{block}\n        {name}={_number(values[name])},", 1
             if n != 1:
                 raise ValueError(f"{food}: expected one {name}= line, found {n}")
         text = text[: start.end()] + block + text[end:]
@@ -55,8 +66,10 @@ def main() -> None:
     ap.add_argument("fit", type=pathlib.Path)
     ap.add_argument("--foods-file", type=pathlib.Path, default=FOODS_FILE)
     args = ap.parse_args()
-    fit = json.loads(args.fit.read_text())["foods"]
-    text = apply_fit(args.foods_file.read_text(), fit)
+    saved = json.loads(args.fit.read_text())
+    fit = saved["foods"]
+    params = tuple(saved.get("params", FITTED))
+    text = apply_fit(args.foods_file.read_text(), fit, params)
     atomic_write_text(args.foods_file, text)
     print(f"wrote {len(fit)} fitted foods into {args.foods_file}")
 

@@ -2,8 +2,11 @@
 
 What is fitted, per food and shared by all three backgrounds (the background
 effect has to come out of the physics): log tip cutting pressure, log shaft
-shear, log lateral bearing, log support coefficient, log damage length and
-log plate friction. Shape, size and density stay at their measured values.
+shear, log lateral bearing, log support coefficient, log damage length, log
+plate friction and log strength_spread (how much the strengths vary from one
+instance to the next: natural variability, which is what keeps a food's
+success rate off 0 and 1); `--params` fits a subset. Shape, size and density
+stay at their measured values.
 Targets: the real per-background, per-action success rates of
 real_skewer_outcomes.csv; for banana_unripe / banana_ripe the paper's robot
 figures (VS, TV, TA success at roll 0 on the isolated plate).
@@ -13,7 +16,7 @@ foods at once. Why this and not full CMA-ES or gradients: the objective is a
 rate of binary outcomes (noisy, piecewise constant in the parameters), so
 gradients are useless and derivative-free population search is the tool;
 every candidate of every food is one slice of ONE vmapped batch of rollouts,
-so a generation is a handful of device calls; with 6 parameters per food
+so a generation is a handful of device calls; with 7 parameters per food
 and a budget of tens of generations, a diagonal covariance (sep-CMA-style
 per-coordinate step sizes) adapts fast enough, and keeps the state tiny and
 the code short. Candidates of a generation share instances and noise keys
@@ -61,10 +64,19 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from configs import foods as foods_config  # noqa: E402
 from mjx_bite import outcomes, sim  # noqa: E402
 from mjx_bite.io import atomic_save_npz, atomic_write_text, load_npz  # noqa: E402
+from mjx_bite.sim import foods as foods_lib  # noqa: E402
 from mjx_bite.sim import scene as scene_lib  # noqa: E402
 from mjx_bite.sim import skewer  # noqa: E402
 
-PARAMS = ("pen_pressure", "shaft_shear", "bearing", "support", "damage_len", "friction")
+PARAMS = (
+    "pen_pressure",
+    "shaft_shear",
+    "bearing",
+    "support",
+    "damage_len",
+    "friction",
+    "strength_spread",
+)
 BOUNDS = {  # physical ranges of the search (log-space clip)
     "pen_pressure": (5e4, 2e7),
     "shaft_shear": (20.0, 5e4),
@@ -72,6 +84,7 @@ BOUNDS = {  # physical ranges of the search (log-space clip)
     "support": (0.05, 6.0),
     "damage_len": (5e-4, 0.1),
     "friction": (0.1, 1.2),
+    "strength_spread": (0.1, 1.5),
 }
 PAPER = {  # robot figures of the paper: VS, TV, TA success (isolated, roll 0)
     "banana_unripe": (0.33, 0.27, 0.30),
@@ -120,13 +133,23 @@ def evaluate(cands, foods, library, args, key, runner) -> np.ndarray:
     cand_of = np.repeat(np.arange(num_p), per)
     food_of = np.tile(f_idx, num_p)
     r = ratio[food_of, cand_of]  # [P * per, D]
-    tine = rep.tine._replace(
+    col = {k: j for j, k in enumerate(PARAMS)}
+    spread = table.strength_spread[food_of]
+    tine = sim.respread(
+        rep.tine,
+        table.strengths[food_of],
+        spread,
+        spread * r[:, col["strength_spread"]],
+    )
+    tine = tine._replace(
         **{
-            k: getattr(rep.tine, k) * r[:, j].astype(np.float32)
-            for j, k in enumerate(PARAMS[:5])
+            k: getattr(tine, k) * r[:, col[k]].astype(np.float32)
+            for k in foods_lib.STRENGTHS
         }
     )
-    inst = rep._replace(tine=tine, friction=rep.friction * r[:, 5].astype(np.float32))
+    inst = rep._replace(
+        tine=tine, friction=rep.friction * r[:, col["friction"]].astype(np.float32)
+    )
     inst = jax.tree.map(np.asarray, inst)
     rate = np.zeros((inst.food.shape[0], 6))
 
@@ -155,6 +178,10 @@ def loss(rates, tgt, weight) -> np.ndarray:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--foods", default=",".join(foods_config.FOODS))
+    ap.add_argument(
+        "--params", default=",".join(PARAMS),
+        help="parameters to fit (the others stay at configs/foods.py's values)",
+    )  # fmt: skip
     ap.add_argument("--generations", type=int, default=30, help="total, incl. resumed")
     ap.add_argument("--population", type=int, default=16)
     ap.add_argument("--instances", type=int, default=8, help="per food and background")
@@ -178,6 +205,10 @@ def main() -> None:
     unknown = [f for f in foods if f not in library]
     if unknown or args.population < 2:
         raise ValueError(f"unknown foods {unknown} or population < 2")
+    fit = args.params.split(",")
+    if not fit or set(fit) - set(PARAMS):
+        raise ValueError(f"--params {args.params!r}: choose from {PARAMS}")
+    fitted_cols = np.isin(PARAMS, fit)  # [D]
     tgt, weight = targets(foods)
     lo = np.log([BOUNDS[k][0] for k in PARAMS])
     hi = np.log([BOUNDS[k][1] for k in PARAMS])
@@ -187,6 +218,12 @@ def main() -> None:
         if list(s["foods"]) != foods:
             raise ValueError(
                 f"{state_path} was made for other foods: {list(s['foods'])}"
+            )
+        saved = list(s["params"]) if "params" in s else list(PARAMS[:6])
+        if saved != fit or s["mean"].shape[1] != len(PARAMS):
+            raise ValueError(
+                f"{state_path} fitted {saved} of another parameter set; "
+                f"start a new --state for --params {args.params}"
             )
         mean, sigma, best, best_loss, mean_loss, gen = (
             s["mean"],
@@ -219,6 +256,7 @@ def main() -> None:
         rng = np.random.default_rng([args.seed, gen])
         z = rng.standard_normal((len(foods), args.population, len(PARAMS)))
         z[:, 0] = 0.0  # candidate 0 is the current mean: reported, not selected
+        z[:, :, ~fitted_cols] = 0.0
         cands = np.clip(mean[:, None] + sigma[:, None] * z, lo, hi)
         key = jax.random.fold_in(jax.random.key(args.seed), gen)
         rates = evaluate(cands, foods, library, args, key, runner)
@@ -242,6 +280,7 @@ def main() -> None:
         atomic_save_npz(
             state_path,
             foods=np.array(foods),
+            params=np.array(fit),
             mean=mean,
             sigma=sigma,
             best=best,
@@ -268,11 +307,12 @@ def main() -> None:
     for i, f in enumerate(foods):
         fitted[f]["rmse"] = float(np.sqrt(mean_loss[i]))
     atomic_write_text(
-        args.out, json.dumps({"generation": gen, "foods": fitted}, indent=2)
+        args.out,
+        json.dumps({"generation": gen, "params": fit, "foods": fitted}, indent=2),
     )
     print(f"wrote {args.out}; paste into configs/foods.py:")
     for f, v in fitted.items():
-        vals = ", ".join(f"{k}={v[k]:.4g}" for k in PARAMS)
+        vals = ", ".join(f"{k}={v[k]:.4g}" for k in fit)
         print(f"  {f}: {vals}  (rmse {v['rmse']:.3f})")
 
 

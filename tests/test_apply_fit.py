@@ -2,6 +2,7 @@
 
 import importlib.util
 import pathlib
+import re
 
 import pytest
 
@@ -36,3 +37,21 @@ def test_fit_replaces_only_fitted_values(tmp_path):
     }
     with pytest.raises(ValueError, match="durian"):
         apply_fit.apply_fit(source, {"durian": fit["carrot"]})
+
+
+def test_fit_adds_a_fitted_optional_field(tmp_path):
+    apply_fit = _load(ROOT / "scripts/apply_fit.py", "apply_fit_script")
+    # a library whose entries all leave strength_spread at its default
+    source = re.sub(
+        r"^ +strength_spread=.*\n",
+        "",
+        (ROOT / "configs/foods.py").read_text(),
+        flags=re.M,
+    )
+    (tmp_path / "before.py").write_text(source)
+    before = _load(tmp_path / "before.py", "foods_before").FOODS["kiwi"]
+    fit = {"kiwi": {**before, "strength_spread": 0.9, "friction": 0.123}}
+    path = tmp_path / "foods.py"
+    path.write_text(apply_fit.apply_fit(source, fit, ("strength_spread",)))
+    after = _load(path, "foods_after").FOODS["kiwi"]
+    assert after == {**before, "strength_spread": 0.9}  # friction was not fitted

@@ -2,7 +2,13 @@
 
 from mjx_bite.sim.actions import ACTION_NAMES, NUM_ACTIONS
 from mjx_bite.sim.foods import FoodSpec, FoodTable, food_table, make_library
-from mjx_bite.sim.randomize import Instances, grid_indices, sample_instances, take
+from mjx_bite.sim.randomize import (
+    Instances,
+    grid_indices,
+    respread,
+    sample_instances,
+    take,
+)
 from mjx_bite.sim.scene import BACKGROUNDS, FORK_MODES, Scene, SceneSpec, make_scene
 from mjx_bite.sim.skewer import Outcome, SimParams, make_attempt
 
@@ -23,6 +29,7 @@ __all__ = [
     "make_attempt",
     "make_library",
     "make_scene",
+    "respread",
     "sample_instances",
     "take",
 ]

@@ -14,6 +14,10 @@ from mjx_bite.sim.tines import TineParams
 PLATE_RADIUS_XY = 0.02  # m, item centres are spread over this disc
 WALL_GAP = (0.0005, 0.004)  # m, uniform gap between the item and the rim
 FRICTION_SPREAD = 0.2  # log-normal sigma of the plate friction per instance
+# The support coefficient is a property of how flesh wraps a shaft, far less
+# variable than the strengths: its log-normal sigma is fixed.
+SUPPORT_SPREAD = 0.25
+_SUPPORT = foods_lib.STRENGTHS.index("support")
 
 
 class Instances(NamedTuple):
@@ -46,7 +50,9 @@ def _sample_one(key, food, background, table):
     half = half.at[0].set(jnp.maximum(half[0], jnp.max(half[1:])))
     z = jax.random.normal(key_strength, (len(foods_lib.STRENGTHS),))
     strengths = table.strengths[food] * jnp.exp(table.strength_spread[food] * z)
-    strengths = strengths.at[3].set(table.strengths[food, 3] * jnp.exp(0.25 * z[3]))
+    strengths = strengths.at[_SUPPORT].set(
+        table.strengths[food, _SUPPORT] * jnp.exp(SUPPORT_SPREAD * z[_SUPPORT])
+    )
     return Instances(
         food=food,
         background=background,
@@ -62,6 +68,39 @@ def _sample_one(key, food, background, table):
             key_gap, (), minval=WALL_GAP[0], maxval=WALL_GAP[1]
         ),
     )
+
+
+def respread(
+    tine: TineParams,
+    nominal: np.ndarray,
+    old_spread: np.ndarray,
+    new_spread: np.ndarray,
+) -> TineParams:
+    """The same instances' strengths as if sampled with another spread.
+
+    _sample_one draws strength = nominal * exp(spread * z) (the support with a
+    fixed sigma of 0.25), so an instance keeps its z and only its distance from
+    the nominal value scales: nominal * (strength / nominal) ** (new / old).
+    Lets a calibration rank spreads on common random numbers.
+
+    Args:
+      tine: TineParams of N instances ([N] arrays).
+      nominal: [N, len(STRENGTHS)] nominal strengths of each instance's food.
+      old_spread, new_spread: [N] strength_spread sampled with / wanted.
+
+    Returns:
+      TineParams with the support unchanged and the other strengths respread.
+    """
+    old = np.asarray(old_spread, np.float64)
+    # an instance drawn with spread 0 sits at the nominal value: nothing to scale
+    power = np.where(old > 0.0, np.asarray(new_spread) / np.maximum(old, 1e-12), 1.0)
+    values = []
+    for j, name in enumerate(foods_lib.STRENGTHS):
+        x = np.asarray(getattr(tine, name), np.float64)
+        if j != _SUPPORT:
+            x = nominal[:, j] * (x / nominal[:, j]) ** power
+        values.append(x.astype(np.float32))
+    return TineParams(*values)
 
 
 def rim_direction(xy: jax.Array) -> jax.Array:

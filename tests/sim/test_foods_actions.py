@@ -40,6 +40,26 @@ def test_instances_shapes(table):
     np.testing.assert_allclose(h[caps, 1], h[caps, 2])
 
 
+def test_respread_equals_sampling_with_the_new_spread(table):
+    """A calibration's respread instances are the ones the new spread draws."""
+    f, b = sim.grid_indices(len(table.names), 3, 2)
+    wide = table._replace(strength_spread=table.strength_spread * 2.5)
+    key = jax.random.key(4)
+    narrow_inst = sim.sample_instances(key, table, f, b)
+    wide_inst = sim.sample_instances(key, wide, f, b)
+    got = sim.respread(
+        jax.device_get(narrow_inst.tine),
+        table.strengths[f],
+        table.strength_spread[f],
+        wide.strength_spread[f],
+    )
+    for name in foods.STRENGTHS:
+        np.testing.assert_allclose(
+            getattr(got, name), getattr(wide_inst.tine, name), rtol=2e-4, err_msg=name
+        )
+    assert not np.allclose(narrow_inst.tine.bearing, wide_inst.tine.bearing)
+
+
 @pytest.mark.parametrize("action", range(6))
 def test_trajectory_waypoints(action):
     noise = actions.ExecNoise(jnp.zeros(2), jnp.zeros(()), jnp.zeros(()), jnp.zeros(()))
