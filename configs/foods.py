@@ -8,7 +8,8 @@ lateral bearing pressure bearing (Pa), support coefficient (axial holding per
 unit lateral load on the tines, the wrap-around friction of soft flesh), and
 damage_len (m of lateral tine travel through the flesh that destroys the
 grip). Per instance, half-sizes vary uniformly by +-size_spread and the
-strengths log-normally with sigma strength_spread.
+strengths log-normally with sigma strength_spread (0.4 unless an entry says
+otherwise).
 
 STATUS: partly calibrated. The fitted values of 15 foods come from a CPU run of
 scripts/calibrate.py (39 generations: 26 at population 8 with 1 instance per
@@ -115,9 +116,25 @@ draws of the same values differ; kiwi's (0.318 -> 0.300 per background, 0.237
 -> 0.093 pooled) puts its TA (0.56) above its TV (0.54), while the robot's TA
 is the worst pitch (0.40 against 0.57), so its best pitch would turn wrong.
 At the fidelity scale (64 x 4, 87,552 rollouts, 0 NaN; 34 min on the 2-core
-CPU) the library now gives: pooled MAE 0.153, per-background MAE 0.212, best
+CPU) the library then gave: pooled MAE 0.153, per-background MAE 0.212, best
 pitch right for 11 of 16 (the same five wrong: honeydew's VS stays at 1.00
 against the robot's 0.77), banana and both banana_* figures unchanged.
+strength_spread (how much the strengths vary between instances) became a
+fitted parameter. A search over it alone (`--foods
+strawberry,broccoli,kale,lettuce,kiwi,cauliflower,pineapple,cantaloupe
+--params strength_spread --population 6 --instances 4 --seeds 2 --generations
+6 --sigma 0.5 --seed 9`, 19 min on CPU) is kept for lettuce only: on 24
+independent instances x 2 seeds per cell (key 11) its MAE went from 0.156 to
+0.137 at spread 0.94. The other seven fits, and spreads of 0.8 and 1.2 for
+all of them, stayed within the 0.02 by which two draws of the same values
+differ, or got worse (cauliflower 0.200 -> 0.236 at 0.8, pineapple 0.130 ->
+0.169). A wider spread pulls saturated rates (VS 1.00
+for the melons, strawberry and broccoli) off 1 only by also lowering the
+pitches that already match. At the fidelity scale (64 x 4, 87,552 rollouts,
+0 NaN; 31 min on the 2-core CPU) the library now gives: pooled MAE 0.152,
+per-background MAE 0.211, best pitch right for 11 of 16 (lettuce's TA, 0.40,
+still beats its VS, 0.38; robot 0.30 / 0.60), banana and both banana_*
+figures unchanged.
 The GPU run (population 16, 8 instances per cell) is still to come. banana_ripe's
 fit predates model revision 4, which moved the `wall` background's
 rim to the item's side away from the plate's centre (before, it stood wherever
@@ -282,6 +299,7 @@ FOODS = {
         bearing=6.134e04,
         support=0.1778,
         damage_len=0.008428,
+        strength_spread=0.9418,
     ),
     "pineapple": dict(
         shape="box",
