@@ -155,11 +155,13 @@ def evaluate(cands, foods, library, args, key, runner) -> np.ndarray:
 
     def one_class(shape):
         """Success rates of the rows of one shape class, by its own program."""
+        # noise keys by the row's place in its candidate's block, so that every
+        # candidate meets the same execution noise, not only the same instances
         rows = np.flatnonzero(inst.shape == shape)
         sub = jax.tree.map(lambda x: x[rows], inst)
         tab = outcomes.simulate(
             jax.random.fold_in(key, 1), runner(int(shape)), sub, table.names,
-            args.seeds, args.chunk, instance_ids=rows,
+            args.seeds, args.chunk, instance_ids=rows % per,
         )  # fmt: skip
         return rows, outcomes.success_rate(tab)  # [rows, 6]
 

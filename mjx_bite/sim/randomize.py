@@ -78,8 +78,8 @@ def respread(
 ) -> TineParams:
     """The same instances' strengths as if sampled with another spread.
 
-    _sample_one draws strength = nominal * exp(spread * z) (the support with a
-    fixed sigma of 0.25), so an instance keeps its z and only its distance from
+    _sample_one draws strength = nominal * exp(spread * z) (the support with
+    sigma SUPPORT_SPREAD), so an instance keeps its z and only its distance from
     the nominal value scales: nominal * (strength / nominal) ** (new / old).
     Lets a calibration rank spreads on common random numbers.
 

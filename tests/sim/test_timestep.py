@@ -1,12 +1,19 @@
 """Convergence in the time step and the calibration script's smoke run (slow)."""
 
+import importlib.util
+import pathlib
 import subprocess
 import sys
+import types
 
+import jax
 import numpy as np
 import pytest
 
 from mjx_bite import outcomes, sim
+from mjx_bite.sim import skewer
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.slow
@@ -64,3 +71,26 @@ def test_calibrate_smoke(tmp_path):
     again = subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=600)
     assert "resumed" in again.stdout
     np.testing.assert_equal(np.load(state)["generation"], 1)
+
+
+@pytest.mark.slow
+def test_calibrate_candidates_share_instances_and_noise(library, sim_params):
+    """Equal candidates get equal rates: the search ranks on common random numbers."""
+    spec = importlib.util.spec_from_file_location(
+        "calibrate_script", ROOT / "scripts/calibrate.py"
+    )
+    calibrate = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(calibrate)
+    foods = ["banana_ripe"]
+    mean = np.log([[getattr(library[f], k) for k in calibrate.PARAMS] for f in foods])
+    cands = np.repeat(mean[:, None], 2, axis=1)  # [F, P=2, D], two equal candidates
+    args = types.SimpleNamespace(instances=2, seeds=1, chunk=36, mode="fork")
+
+    def runner(shape):
+        scn = sim.make_scene(sim.SceneSpec(mode="fork", shapes=(shape,)))
+        return outcomes.make_runner(skewer.make_attempt(scn, sim_params))
+
+    rates = calibrate.evaluate(
+        cands, foods, library, args, jax.random.key(5), runner
+    )  # [F, P, 3, 6]
+    np.testing.assert_array_equal(rates[:, 0], rates[:, 1])
