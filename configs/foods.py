@@ -124,13 +124,14 @@ fitted parameter. A search over it alone (`--foods
 strawberry,broccoli,kale,lettuce,kiwi,cauliflower,pineapple,cantaloupe
 --params strength_spread --population 6 --instances 4 --seeds 2 --generations
 6 --sigma 0.5 --seed 9`, 19 min on CPU) is kept for lettuce only: on 24
-independent instances x 2 seeds per cell (key 11) its MAE went from 0.156 to
-0.137 at spread 0.94. The other seven fits, and spreads of 0.8 and 1.2 for
-all of them, stayed within the 0.02 by which two draws of the same values
-differ, or got worse (cauliflower 0.200 -> 0.236 at 0.8, pineapple 0.130 ->
-0.169). A wider spread pulls saturated rates (VS 1.00
-for the melons, strawberry and broccoli) off 1 only by also lowering the
-pitches that already match. At the fidelity scale (64 x 4, 87,552 rollouts,
+independent instances x 2 seeds per cell (key 11) its per-background MAE went
+from 0.156 to 0.137 at spread 0.94, and from 0.173 to 0.155 in a second draw
+in which both values met the same execution noise. The other seven fits, and
+spreads of 0.8 and 1.2 for all of them, gained less than 0.02 or got worse
+(cauliflower 0.200 -> 0.236 at 0.8, pineapple 0.130 -> 0.169); with shared
+noise, strawberry, broccoli and kiwi gain at most 0.012 at 1.2. A wider
+spread pulls saturated rates (VS 1.00 for the melons, strawberry and
+broccoli) off 1 only by also lowering the pitches that already match. At the fidelity scale (64 x 4, 87,552 rollouts,
 0 NaN; 31 min on the 2-core CPU) the library now gives: pooled MAE 0.152,
 per-background MAE 0.211, best pitch right for 11 of 16 (lettuce's TA, 0.40,
 still beats its VS, 0.38; robot 0.30 / 0.60), banana and both banana_*
