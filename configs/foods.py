@@ -131,11 +131,11 @@ spreads of 0.8 and 1.2 for all of them, gained less than 0.02 or got worse
 (cauliflower 0.200 -> 0.236 at 0.8, pineapple 0.130 -> 0.169); with shared
 noise, strawberry, broccoli and kiwi gain at most 0.012 at 1.2. A wider
 spread pulls saturated rates (VS 1.00 for the melons, strawberry and
-broccoli) off 1 only by also lowering the pitches that already match. At the fidelity scale (64 x 4, 87,552 rollouts,
-0 NaN; 31 min on the 2-core CPU) the library now gives: pooled MAE 0.152,
-per-background MAE 0.211, best pitch right for 11 of 16 (lettuce's TA, 0.40,
-still beats its VS, 0.38; robot 0.30 / 0.60), banana and both banana_*
-figures unchanged.
+broccoli) off 1 only by also lowering the pitches that already match. At the
+fidelity scale (64 x 4, 87,552 rollouts, 0 NaN; 31 min on the 2-core CPU)
+the library now gives: pooled MAE 0.152, per-background MAE 0.211, best
+pitch right for 11 of 16 (lettuce's TA, 0.40, still beats its VS, 0.38;
+robot 0.30 / 0.60), banana and both banana_* figures unchanged.
 The GPU run (population 16, 8 instances per cell) is still to come. banana_ripe's
 fit predates model revision 4, which moved the `wall` background's
 rim to the item's side away from the plate's centre (before, it stood wherever
