@@ -113,6 +113,21 @@ def targets(foods: list[str]) -> tuple[np.ndarray, np.ndarray]:
     return rate, weight
 
 
+def shape_runner(mode: str, params: skewer.SimParams):
+    """runner(shape): compiled rollouts of a single-shape-class scene, made once.
+
+    A scene with one shape class steps 3x faster on CPU than the mixed one, and
+    evaluate runs each class's rows by its own program.
+    """
+
+    @functools.cache
+    def runner(shape: int):
+        scn = sim.make_scene(sim.SceneSpec(mode=mode, shapes=(shape,)))
+        return outcomes.make_runner(skewer.make_attempt(scn, params))
+
+    return runner
+
+
 def evaluate(cands, foods, library, args, key, runner) -> np.ndarray:
     """Success rates [F, P, 3, 6] of candidate log-params cands [F, P, D]."""
     num_f, num_p, _ = cands.shape
@@ -243,13 +258,9 @@ def main() -> None:
         sigma = np.full_like(mean, args.sigma)
         best, best_loss, gen = mean.copy(), np.full(len(foods), np.inf), 0
         mean_loss = np.full(len(foods), np.inf)
-    params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
-
-    @functools.cache
-    def runner(shape: int):
-        """Compiled rollouts of a single-shape-class scene (3x cheaper steps on CPU)."""
-        scn = sim.make_scene(sim.SceneSpec(mode=args.mode, shapes=(shape,)))
-        return outcomes.make_runner(skewer.make_attempt(scn, params))
+    runner = shape_runner(
+        args.mode, skewer.SimParams(backgrounds=scene_lib.background_arrays())
+    )
 
     mu = max(1, (args.population - 1) // 2)  # of the population - 1 sampled draws
     w = np.log(mu + 0.5) - np.log(np.arange(1, mu + 1))

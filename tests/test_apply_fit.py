@@ -1,24 +1,15 @@
 """scripts/apply_fit.py: a calibration fit lands in configs/foods.py, nothing else."""
 
-import importlib.util
-import pathlib
 import re
 
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-
-
-def _load(path: pathlib.Path, name: str):
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from tests.modules import REPO, load_module
 
 
 def test_fit_replaces_only_fitted_values(tmp_path):
-    apply_fit = _load(ROOT / "scripts/apply_fit.py", "apply_fit_script")
-    source = (ROOT / "configs/foods.py").read_text()
+    apply_fit = load_module(REPO / "scripts/apply_fit.py", "apply_fit_script")
+    source = (REPO / "configs/foods.py").read_text()
     fit = {
         "carrot": dict(pen_pressure=7.25e6, shaft_shear=512.3, bearing=1.0e5,
                        support=0.31, damage_len=0.0123, friction=0.55),
@@ -26,8 +17,8 @@ def test_fit_replaces_only_fitted_values(tmp_path):
     new = apply_fit.apply_fit(source, fit)
     path = tmp_path / "foods.py"
     path.write_text(new)
-    before = _load(ROOT / "configs/foods.py", "foods_before").FOODS
-    after = _load(path, "foods_after").FOODS
+    before = load_module(REPO / "configs/foods.py", "foods_before").FOODS
+    after = load_module(path, "foods_after").FOODS
     for name, value in fit["carrot"].items():
         assert after["carrot"][name] == pytest.approx(value, rel=1e-3)
     for key in ("shape", "half_size", "density"):
@@ -40,18 +31,18 @@ def test_fit_replaces_only_fitted_values(tmp_path):
 
 
 def test_fit_adds_a_fitted_optional_field(tmp_path):
-    apply_fit = _load(ROOT / "scripts/apply_fit.py", "apply_fit_script")
+    apply_fit = load_module(REPO / "scripts/apply_fit.py", "apply_fit_script")
     # a library whose entries all leave strength_spread at its default
     source = re.sub(
         r"^ +strength_spread=.*\n",
         "",
-        (ROOT / "configs/foods.py").read_text(),
+        (REPO / "configs/foods.py").read_text(),
         flags=re.M,
     )
     (tmp_path / "before.py").write_text(source)
-    before = _load(tmp_path / "before.py", "foods_before").FOODS["kiwi"]
+    before = load_module(tmp_path / "before.py", "foods_before").FOODS["kiwi"]
     fit = {"kiwi": {**before, "strength_spread": 0.9, "friction": 0.123}}
     path = tmp_path / "foods.py"
     path.write_text(apply_fit.apply_fit(source, fit, ("strength_spread",)))
-    after = _load(path, "foods_after").FOODS["kiwi"]
+    after = load_module(path, "foods_after").FOODS["kiwi"]
     assert after == {**before, "strength_spread": 0.9}  # friction was not fitted

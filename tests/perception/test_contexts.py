@@ -1,16 +1,12 @@
 """Context tables: normalisation, variants, metrics, files, caches, command."""
 
-import importlib.util
-import pathlib
-
 import numpy as np
 import pytest
 
 from mjx_bite.perception import contexts, pipeline
+from tests.modules import REPO, load_module
 
 from .conftest import TINY_TRAIN, tiny_spec
-
-REPO = pathlib.Path(__file__).resolve().parents[2]
 
 
 def test_normalise_and_variants(key):
@@ -148,10 +144,7 @@ def test_bad_spec(tiny_table):
 
 def _config(variant=None):
     path = REPO / "configs" / "featurizer.py"
-    spec = importlib.util.spec_from_file_location("featurizer_cfg", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.get_config(variant)
+    return load_module(path, "featurizer_cfg").get_config(variant)
 
 
 def test_config_variants():

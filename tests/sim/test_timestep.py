@@ -1,7 +1,5 @@
 """Convergence in the time step and the calibration script's smoke run (slow)."""
 
-import importlib.util
-import pathlib
 import subprocess
 import sys
 import types
@@ -11,9 +9,7 @@ import numpy as np
 import pytest
 
 from mjx_bite import outcomes, sim
-from mjx_bite.sim import skewer
-
-ROOT = pathlib.Path(__file__).resolve().parents[2]
+from tests.modules import REPO, load_module
 
 
 @pytest.mark.slow
@@ -76,20 +72,13 @@ def test_calibrate_smoke(tmp_path):
 @pytest.mark.slow
 def test_calibrate_candidates_share_instances_and_noise(library, sim_params):
     """Equal candidates get equal rates: the search ranks on common random numbers."""
-    spec = importlib.util.spec_from_file_location(
-        "calibrate_script", ROOT / "scripts/calibrate.py"
-    )
-    calibrate = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(calibrate)
+    calibrate = load_module(REPO / "scripts/calibrate.py", "calibrate_script")
     foods = ["banana_ripe"]
     mean = np.log([[getattr(library[f], k) for k in calibrate.PARAMS] for f in foods])
     cands = np.repeat(mean[:, None], 2, axis=1)  # [F, P=2, D], two equal candidates
     args = types.SimpleNamespace(instances=2, seeds=1, chunk=36, mode="fork")
 
-    def runner(shape):
-        scn = sim.make_scene(sim.SceneSpec(mode="fork", shapes=(shape,)))
-        return outcomes.make_runner(skewer.make_attempt(scn, sim_params))
-
+    runner = calibrate.shape_runner("fork", sim_params)
     rates = calibrate.evaluate(
         cands, foods, library, args, jax.random.key(5), runner
     )  # [F, P, 3, 6]
