@@ -44,6 +44,7 @@ SPANET = (
     "spinach",
     "strawberry",
 )
+PITCHES = ("VS", "TV", "TA")
 PAPER = {"banana_unripe": (0.33, 0.27, 0.30), "banana_ripe": (0.0, 0.0, 0.83)}
 
 
@@ -65,6 +66,14 @@ def compare(sim: pd.DataFrame, real: pd.DataFrame) -> dict:
         both = pd.concat([r.rename("real"), s.rename("sim")], axis=1).dropna()
         res[name] = both
         res[f"mae_{name}"] = float((both.real - both.sim).abs().mean())
+    # where the error sits: mean |sim - real| per pitch (pooled over
+    # backgrounds) and per background x pitch, over the same cells as above
+    err = (res["pooled"].real - res["pooled"].sim).abs()
+    res["mae_by_pitch"] = err.groupby(level="pitch").mean().to_dict()
+    err_bg = (res["per_background"].real - res["per_background"].sim).abs()
+    res["mae_by_background_pitch"] = (
+        err_bg.groupby(level=["background", "pitch"]).mean().unstack("pitch")
+    )
     pooled = res["pooled"].reset_index()
     pitch = pooled.groupby(["food", "pitch"])[["real", "sim"]].max()
     mean_sim = pooled.groupby(["food", "pitch"]).sim.mean()
@@ -87,12 +96,17 @@ def compare(sim: pd.DataFrame, real: pd.DataFrame) -> dict:
     res["paper"] = {
         f: {
             p: float(_rates(iso[iso.food == f], ["pitch"]).get(p, np.nan))
-            for p in ("VS", "TV", "TA")
+            for p in PITCHES
         }
         for f in PAPER
     }
     res["joined"] = joined
     return res
+
+
+def _by_pitch(errors: dict) -> list[tuple[str, float]]:
+    """(pitch, error) pairs in VS, TV, TA order."""
+    return [(p, errors[p]) for p in PITCHES if p in errors]
 
 
 def markdown(res: dict) -> str:
@@ -106,6 +120,8 @@ def markdown(res: dict) -> str:
         f"- per-background MAE: **{res['mae_per_background']:.3f}**",
         f"- best pitch right: **{n_right} / {n_all}** (target >= 14); wrong: {wrong}",
         f"- banana TA by background (sim): {res['banana_ta']} (wall > isolated?)",
+        "- pooled MAE by pitch: "
+        + ", ".join(f"{p} {v:.3f}" for p, v in _by_pitch(res["mae_by_pitch"])),
     ]
     for f, target in PAPER.items():
         got = res["paper"][f]
@@ -113,6 +129,13 @@ def markdown(res: dict) -> str:
             f"- {f}: sim VS/TV/TA {got['VS']:.2f}/{got['TV']:.2f}/"
             f"{got['TA']:.2f} vs paper {target}"
         )
+    by_bg = res["mae_by_background_pitch"]
+    pitches = [p for p in PITCHES if p in by_bg.columns]
+    lines += ["", "## MAE per background and pitch", ""]
+    lines.append("| background | " + " | ".join(pitches) + " |")
+    lines.append("|---" * (len(pitches) + 1) + "|")
+    for bg, row in by_bg.iterrows():
+        lines.append(f"| {bg} | " + " | ".join(f"{row[p]:.3f}" for p in pitches) + " |")
     lines += ["", "## Pooled over backgrounds (real / sim)", ""]
     tab = res["pooled"].reset_index()
     tab["action"] = tab.pitch + tab.roll_deg.astype(str)

@@ -1,0 +1,56 @@
+"""scripts/sim_report.py: the acceptance numbers of a simulated table."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tests.modules import REPO, load_module
+
+sim_report = load_module(REPO / "scripts/sim_report.py", "sim_report_script")
+
+
+@pytest.fixture(scope="module")
+def real() -> pd.DataFrame:
+    return pd.read_csv(sim_report.REAL)
+
+
+def test_the_real_table_against_itself_has_no_error(real):
+    res = sim_report.compare(real.copy(), real)
+    assert res["mae_pooled"] == 0.0
+    assert res["mae_per_background"] == 0.0
+    assert set(res["mae_by_pitch"]) == {"VS", "TV", "TA"}
+    assert all(v == 0.0 for v in res["mae_by_pitch"].values())
+    assert (res["mae_by_background_pitch"].to_numpy() == 0.0).all()
+    assert len(res["best_pitch_right"]) == 16
+    assert all(res["best_pitch_right"].values())
+
+
+def test_an_always_successful_ta_moves_only_the_ta_error(real):
+    sim = real.copy()
+    ta = sim.pitch == "TA"
+    sim.loc[ta, "successes"] = sim.loc[ta, "trials"]
+    res = sim_report.compare(sim, real)
+
+    # by hand: pooled over backgrounds, each (food, roll) TA cell's error is
+    # 1 - its real rate; VS and TV cells are untouched
+    cells = real[real.pitch == "TA"].groupby(["food", "roll_deg"])
+    rate = cells.successes.sum() / cells.trials.sum()
+    expected_ta = float(np.mean(1.0 - rate))
+    n_cells = real.groupby(["food", "pitch", "roll_deg"]).ngroups
+    assert res["mae_by_pitch"]["TA"] == pytest.approx(expected_ta)
+    assert res["mae_by_pitch"]["VS"] == 0.0 and res["mae_by_pitch"]["TV"] == 0.0
+    assert res["mae_pooled"] == pytest.approx(expected_ta * len(rate) / n_cells)
+    per_bg = res["mae_by_background_pitch"]
+    assert (per_bg[["VS", "TV"]].to_numpy() == 0.0).all()
+    assert (per_bg["TA"] > 0.0).all()
+
+    # TA is now every food's best simulated pitch: right only where the real
+    # TA (its better roll) is within 0.09 of the real best pitch
+    best = real.groupby(["food", "pitch", "roll_deg"])[["successes", "trials"]].sum()
+    best = (best.successes / best.trials).groupby(["food", "pitch"]).max().unstack()
+    for food, ok in res["best_pitch_right"].items():
+        assert ok == bool(best.loc[food].max() - best.loc[food, "TA"] <= 0.09), food
+
+    text = sim_report.markdown(res)
+    assert f"TA {expected_ta:.3f}" in text
+    assert "## MAE per background and pitch" in text
