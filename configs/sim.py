@@ -21,6 +21,14 @@ def _foods():
     return mod
 
 
+def _background_physics() -> config_dict.ConfigDict:
+    from mjx_bite.sim.scene import DEFAULT_BACKGROUNDS
+
+    return config_dict.ConfigDict(
+        {name: bg._asdict() for name, bg in DEFAULT_BACKGROUNDS.items()}
+    )
+
+
 def get_config() -> config_dict.ConfigDict:
     """Default simulation settings."""
     cfg = config_dict.ConfigDict()
@@ -45,4 +53,10 @@ def get_config() -> config_dict.ConfigDict:
     cfg.foods = tuple(_foods().FOODS)  # which foods to simulate
     cfg.backgrounds = ("isolated", "wall", "lettuce")
     cfg.library = _foods().get_config()  # physical parameters per food
+    # contact physics of each background (mjx_bite/sim/scene.py, Background):
+    # contact solref (time constant s, damping ratio) and solimp, a factor on
+    # the item's plate friction, a rim beside the item, and how far (m) the
+    # tips may pierce into the support; e.g.
+    # --config.background_physics.lettuce.friction_scale=1.0
+    cfg.background_physics = _background_physics()
     return cfg

@@ -41,12 +41,22 @@ def typed(config: ConfigDict):
         split_shapes=bool(config.get("split_shapes", False)),
     )
     params = skewer.SimParams(
-        backgrounds=scene_lib.background_arrays(),
+        backgrounds=scene_lib.background_arrays(background_physics(config)),
         tip_resistance=skewer.check_tip_resistance(
             config.get("tip_resistance", "axial")
         ),
     )
     return spec, library, params, int(config.chunk_size)
+
+
+def background_physics(config: ConfigDict) -> dict:
+    """The config's per-background contact physics (library default if absent)."""
+    from mjx_bite.sim import scene as scene_lib
+
+    entries = config.get("background_physics")
+    if entries is None:
+        return scene_lib.DEFAULT_BACKGROUNDS
+    return scene_lib.make_backgrounds(entries.to_dict())
 
 
 def load_or_simulate(config: ConfigDict, cache_dir) -> outcomes.OutcomeTable:

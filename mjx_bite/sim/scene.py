@@ -19,6 +19,7 @@ differential IK and joint servos.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import NamedTuple
 
 import jax
@@ -33,6 +34,7 @@ BACKGROUNDS = ("isolated", "wall", "lettuce")
 FOOD_GEOMS = ("food_ellipsoid", "food_box", "food_capsule")  # index = shape class
 FOOD_SITES = ("s1", "s1m", "s2", "s2m")
 PARK = 5.0  # m, where the wall plane waits when the background has no rim
+MAX_GIVE = 0.02  # m, deepest support the tines may pierce (below the tine length)
 
 
 class SceneSpec(NamedTuple):
@@ -259,6 +261,54 @@ def make_scene(spec: SceneSpec = SceneSpec()) -> Scene:
         mocap=mocap,
         efc_tendon=6 if fork_mode else 0,  # weld rows come first in MJX's layout
     )
+
+
+def _require_exactly(what: str, got, want) -> None:
+    """Raises ValueError naming the missing and unknown keys of `got`."""
+    missing, unknown = sorted(set(want) - set(got)), sorted(set(got) - set(want))
+    if missing or unknown:
+        raise ValueError(
+            f"{what} must be exactly {tuple(want)}: "
+            f"missing {missing}, unknown {unknown}"
+        )
+
+
+def make_backgrounds(entries: Mapping[str, Mapping]) -> dict[str, Background]:
+    """Validated Backgrounds from plain dicts (e.g. `config.background_physics`).
+
+    Args:
+      entries: background name -> Background fields; every name of BACKGROUNDS
+        and no other, each with every field.
+
+    Returns:
+      name -> Background, in BACKGROUNDS order.
+    """
+    _require_exactly("background_physics", entries, BACKGROUNDS)
+    out = {}
+    for name in BACKGROUNDS:
+        entry = dict(entries[name])
+        _require_exactly(f"background {name!r}: fields", entry, Background._fields)
+        solref = tuple(float(v) for v in entry["solref"])
+        solimp = tuple(float(v) for v in entry["solimp"])
+        friction_scale, give = float(entry["friction_scale"]), float(entry["give"])
+        problems = []
+        if len(solref) != 2 or min(solref) <= 0.0:
+            problems.append(f"solref {solref} must be (time constant > 0, damping > 0)")
+        if len(solimp) != 3 or not (
+            0.0 < solimp[0] < 1.0 and 0.0 < solimp[1] < 1.0 and solimp[2] > 0.0
+        ):
+            problems.append(
+                f"solimp {solimp} must be (d0, dwidth in (0, 1), width > 0)"
+            )
+        if not friction_scale > 0.0:
+            problems.append(f"friction_scale {friction_scale} must be > 0")
+        if not 0.0 <= give <= MAX_GIVE:
+            problems.append(f"give {give} must be in [0, {MAX_GIVE}] m")
+        if problems:
+            raise ValueError(f"background {name!r}: " + "; ".join(problems))
+        wall = bool(entry["wall"])
+        out[name] = Background(solref, solimp, friction_scale, wall, give)
+    return out
 
 
 def background_arrays(backgrounds: dict[str, Background] | None = None) -> dict:
