@@ -56,7 +56,7 @@ def _rates(df: pd.DataFrame, by: list[str]) -> pd.Series:
 def compare(sim: pd.DataFrame, real: pd.DataFrame) -> dict:
     """Acceptance numbers of a simulated table against the real one."""
     joined = real.merge(sim, on=KEYS, suffixes=("_real", "_sim"))
-    res = {}
+    res, errors = {}, {}
     for name, by in (
         ("pooled", ["food", "pitch", "roll_deg"]),
         ("per_background", KEYS),
@@ -65,15 +65,16 @@ def compare(sim: pd.DataFrame, real: pd.DataFrame) -> dict:
         s = _rates(sim[sim.food.isin(real.food)], by)
         both = pd.concat([r.rename("real"), s.rename("sim")], axis=1).dropna()
         res[name] = both
-        res[f"mae_{name}"] = float((both.real - both.sim).abs().mean())
+        errors[name] = (both.real - both.sim).abs()
+        res[f"mae_{name}"] = float(errors[name].mean())
     # where the error sits: mean |sim - real| per pitch (pooled over
-    # backgrounds) and per background x pitch, over the same cells as above
-    err = (res["pooled"].real - res["pooled"].sim).abs()
-    res["mae_by_pitch"] = err.groupby(level="pitch").mean().to_dict()
-    err_bg = (res["per_background"].real - res["per_background"].sim).abs()
-    res["mae_by_background_pitch"] = (
-        err_bg.groupby(level=["background", "pitch"]).mean().unstack("pitch")
-    )
+    # backgrounds) and per background x pitch, over the same cells, in
+    # PITCHES order
+    by_pitch = errors["pooled"].groupby(level="pitch").mean()
+    res["mae_by_pitch"] = {p: by_pitch[p] for p in PITCHES if p in by_pitch}
+    by_bg = errors["per_background"].groupby(level=["background", "pitch"]).mean()
+    by_bg = by_bg.unstack("pitch")
+    res["mae_by_background_pitch"] = by_bg[[p for p in PITCHES if p in by_bg]]
     pooled = res["pooled"].reset_index()
     pitch = pooled.groupby(["food", "pitch"])[["real", "sim"]].max()
     mean_sim = pooled.groupby(["food", "pitch"]).sim.mean()
@@ -104,11 +105,6 @@ def compare(sim: pd.DataFrame, real: pd.DataFrame) -> dict:
     return res
 
 
-def _by_pitch(errors: dict) -> list[tuple[str, float]]:
-    """(pitch, error) pairs in VS, TV, TA order."""
-    return [(p, errors[p]) for p in PITCHES if p in errors]
-
-
 def markdown(res: dict) -> str:
     """The report text."""
     lines = ["# Simulated vs real skewering success", ""]
@@ -121,7 +117,7 @@ def markdown(res: dict) -> str:
         f"- best pitch right: **{n_right} / {n_all}** (target >= 14); wrong: {wrong}",
         f"- banana TA by background (sim): {res['banana_ta']} (wall > isolated?)",
         "- pooled MAE by pitch: "
-        + ", ".join(f"{p} {v:.3f}" for p, v in _by_pitch(res["mae_by_pitch"])),
+        + ", ".join(f"{p} {v:.3f}" for p, v in res["mae_by_pitch"].items()),
     ]
     for f, target in PAPER.items():
         got = res["paper"][f]
@@ -130,12 +126,11 @@ def markdown(res: dict) -> str:
             f"{got['TA']:.2f} vs paper {target}"
         )
     by_bg = res["mae_by_background_pitch"]
-    pitches = [p for p in PITCHES if p in by_bg.columns]
     lines += ["", "## MAE per background and pitch", ""]
-    lines.append("| background | " + " | ".join(pitches) + " |")
-    lines.append("|---" * (len(pitches) + 1) + "|")
+    lines.append("| background | " + " | ".join(by_bg.columns) + " |")
+    lines.append("|---" * (len(by_bg.columns) + 1) + "|")
     for bg, row in by_bg.iterrows():
-        lines.append(f"| {bg} | " + " | ".join(f"{row[p]:.3f}" for p in pitches) + " |")
+        lines.append(f"| {bg} | " + " | ".join(f"{v:.3f}" for v in row) + " |")
     lines += ["", "## Pooled over backgrounds (real / sim)", ""]
     tab = res["pooled"].reset_index()
     tab["action"] = tab.pitch + tab.roll_deg.astype(str)
