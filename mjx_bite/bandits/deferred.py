@@ -15,7 +15,9 @@ downdate, scatter): on an H100 the step took as long as about 11 / 6 passes over
 the inverses (the README's table of rates). Deferred, a step reads the K
 inverses once plus the buffer (M * d' floats), and `flush` reads and writes them
 once every M rounds: (K + 2K / M) / K passes, 1.06 at K = 6, M = 32. The
-corrections are applied as one batched product per arm at full float32 precision.
+corrections are applied one arm at a time, each as one product at full float32
+precision added in place, so a flush needs one arm's [d', d'] correction beside
+the inverses (1/K of them), not a second copy of all of them.
 
 The buffer holds at most M corrections: whoever steps the learner must flush at
 least every M updates (the runner does, via `Bandit.max_refresh_every`); one more
@@ -85,12 +87,27 @@ def push(
 
 
 def flush(a_inv: jax.Array, pending: Pending) -> tuple[jax.Array, Pending]:
-    """Applies every pending correction to a_inv [K, d', d']; empties the buffer."""
-    correction = jnp.einsum(
-        "mk,mi,mj->kij",
-        _arm_scales(pending, a_inv.shape[0]),
-        pending.u,
-        pending.u,
-        precision=jax.lax.Precision.HIGHEST,  # no TF32 on the inverses
-    )
-    return a_inv - correction, empty(*pending.u.shape)
+    """Applies every pending correction to a_inv [K, d', d']; empties the buffer.
+
+    A loop over the K arms adds arm a's correction -sum_{j: arm_j = a} s_j u_j u_j^T
+    into a_inv[a] in place, so the only temporary the size of an inverse is one
+    arm's correction: XLA updates the loop's carry where it lies (a scatter-add
+    whose index is promised in bounds, which vmap keeps a plain in-place update),
+    while the product of all K corrections at once would be a second
+    [K, d', d'] array beside the inverses, as large as the learner's state. Each
+    arm's product is the same contraction, term for term, as that batched one.
+    """
+    num_arms = a_inv.shape[0]
+    scales = _arm_scales(pending, num_arms)  # [M, K]
+    exact = jax.lax.Precision.HIGHEST  # no TF32 on the inverses
+    in_bounds = "promise_in_bounds"  # 0 <= arm < K by the loop's range
+
+    def one_arm(arm: jax.Array, a_inv: jax.Array) -> jax.Array:
+        scale = scales.at[:, arm].get(mode=in_bounds)[:, None]  # [M, 1]
+        correction = jnp.einsum(
+            "mk,mi,mj->kij", scale, pending.u, pending.u, precision=exact
+        )[0]  # [d', d']
+        return a_inv.at[arm].add(-correction, mode=in_bounds)
+
+    a_inv = jax.lax.fori_loop(0, num_arms, one_arm, a_inv)
+    return a_inv, empty(*pending.u.shape)
