@@ -20,10 +20,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_bite import bandits
+from mjx_bite import bandits, memory
 from mjx_bite.bandits import pooled
 from mjx_bite.bandits.base import Bandit, Hyper, Prior
 from mjx_bite.io import atomic_save_npz, content_hash, load_npz
+from mjx_bite.memory import (  # noqa: F401 - the sweep's sizing, re-exported
+    CPU_MAX_CHUNK,
+    auto_chunk_size,
+    default_memory_budget,
+    state_bytes,
+)
 from mjx_bite.run import Env, Metrics, make_run
 from mjx_bite.sharding import BatchMesh
 
@@ -103,18 +109,6 @@ def learner_keys(seed: jax.Array, base_seed: int) -> jax.Array:
     return jax.vmap(lambda s: jax.random.fold_in(base, s))(seed)
 
 
-def state_bytes(bandit: Bandit, refactor: bool = False) -> int:
-    """Bytes of one learner's state (float32): K (d'^2 (1 + refactor) + 2 d').
-
-    A pooled learner (bandits/pooled.py) holds K (m^2 + 2 m) for its m pool rows.
-    """
-    if bandit.takes_index:
-        rows = int(dict(bandit.options)["pool_size"])
-        return 4 * bandit.num_arms * (rows * rows + 2 * rows)
-    width = bandit.dim + 1
-    return 4 * bandit.num_arms * (width * width * (1 + int(refactor)) + 2 * width)
-
-
 POOL_FORMS = ("auto", "dense", "pooled")
 
 
@@ -150,50 +144,6 @@ def choose_form(
     return form, pooled.Pool(jnp.asarray(contexts), prior)
 
 
-# On a CPU, chunks beyond a few hundred learners leave the caches and have been
-# seen to stall XLA's thread pool; accelerators take whatever memory allows.
-CPU_MAX_CHUNK = 256
-
-
-def default_memory_budget(device: jax.Device) -> int:
-    """Bytes one chunk may use: half the accelerator's memory, or 2 GiB on CPU."""
-    try:
-        stats = device.memory_stats() or {}
-    except Exception:  # noqa: BLE001 - not every backend reports memory
-        stats = {}
-    if "bytes_limit" in stats:
-        return int(stats["bytes_limit"] * 0.5)
-    return 2 * 1024**3
-
-
-def auto_chunk_size(
-    bandit: Bandit,
-    horizon: int,
-    num_learners: int,
-    num_devices: int,
-    budget: int,
-    refactor: bool = False,
-    max_chunk: int | None = None,
-) -> int:
-    """Learners per chunk that fit `budget` bytes, a multiple of the device count.
-
-    `max_chunk` caps the learners per device (CPU_MAX_CHUNK on a CPU).
-
-    Each learner needs its state about three times (carry in, carry out, update
-    temporaries) plus its per-round traces (4 arrays of T words).
-    """
-    per_learner = 3 * state_bytes(bandit, refactor) + 16 * horizon
-    fit = max(1, budget // per_learner) * num_devices
-    if max_chunk:
-        fit = min(fit, max_chunk * num_devices)
-    chunk = min(fit, _round_up(num_learners, num_devices))
-    return max(num_devices, chunk - chunk % num_devices)
-
-
-def _round_up(n: int, m: int) -> int:
-    return -(-n // m) * m
-
-
 def run_grid(
     bandit: Bandit,
     env: Env,
@@ -226,10 +176,11 @@ def run_grid(
       prior: optional warm start shared by every learner.
       base_seed: learner keys are fold_in(key(base_seed), seed index).
       chunk_size: learners per call (rounded up to a multiple of the device count);
-        None sizes it from memory_budget and the state size.
-      memory_budget: bytes per chunk; None: half the device memory (2 GiB on CPU).
+        None: the largest chunk whose compiled program fits memory_budget.
+      memory_budget: bytes per device that a chunk's compiled program may hold at
+        its peak (memory_analysis); None: half the device memory (2 GiB on CPU).
       refresh_every: rounds between learner refreshes.
-      refactor: whether the bandit stores A (affects only the memory estimate).
+      refactor: whether the bandit stores A (affects only the first size tried).
       devices: devices to shard over (default: all of jax.devices()).
       resume_dir: folder for finished chunks; existing ones are loaded, not rerun.
       progress: show a progress bar over chunks.
@@ -251,9 +202,39 @@ def run_grid(
     devices, num_devices = mesh.devices, mesh.size
     num_learners = int(grid.seed.shape[0])
     budget = memory_budget or default_memory_budget(devices[0])
+    run_one = make_run(
+        bandit,
+        env,
+        horizon,
+        checkpoints=checkpoints,
+        refresh_every=refresh_every,
+        record=record,
+    )
+    table = hyper_table(grid.hyper)
+    params_dev = mesh.replicate(env_params)
+    prior_dev = mesh.replicate(prior) if prior is not None else None
+    programs: dict[int, _ChunkProgram] = {}
+
+    def program(size: int) -> _ChunkProgram:
+        """The compiled program for chunks of `size` learners (memoised)."""
+        if size not in programs:
+            rows = _chunk_rows(size, num_learners)
+            max_distinct = 0
+            if share_init and prior is not None:  # without a prior, a broadcast
+                max_distinct = max(len(np.unique(table[i], axis=0)) for i in rows)
+            # the shared states are extra memory: worth it only where they are few
+            share = 0 < 2 * max_distinct <= size
+            run_chunk = make_chunk_runner(bandit, run_one, base_seed, share)
+            # lowered from shapes: sizing a chunk builds none of its arguments
+            width = max_distinct if share else 1
+            shapes = _chunk_shapes(mesh, size, width, params_dev, prior_dev)
+            lowered = jax.jit(run_chunk, out_shardings=mesh.split).lower(*shapes)
+            programs[size] = _ChunkProgram(lowered.compile(), rows, share, max_distinct)
+        return programs[size]
+
     if chunk_size:
         chunk = mesh.round_up(int(chunk_size))
-    else:
+    else:  # the largest chunk whose compiled program fits the budget
         cpu = devices[0].platform == "cpu"
         chunk = auto_chunk_size(
             bandit,
@@ -263,31 +244,9 @@ def run_grid(
             budget,
             refactor,
             max_chunk=CPU_MAX_CHUNK if cpu else None,
+            peak_bytes=lambda size: memory.compiled_peak_bytes(program(size).compiled),
         )
     num_chunks = math.ceil(num_learners / chunk)
-    run_one = make_run(
-        bandit,
-        env,
-        horizon,
-        checkpoints=checkpoints,
-        refresh_every=refresh_every,
-        record=record,
-    )
-
-    table = hyper_table(grid.hyper)
-    chunk_rows = [
-        np.minimum(np.arange(c * chunk, (c + 1) * chunk), num_learners - 1)
-        for c in range(num_chunks)
-    ]
-    max_distinct = 0
-    if share_init and prior is not None:  # without a prior, init is a broadcast
-        max_distinct = max(len(np.unique(table[idx], axis=0)) for idx in chunk_rows)
-    # the shared states are extra memory: worth it only where they are few
-    share_init = 0 < 2 * max_distinct <= chunk
-    run_chunk = make_chunk_runner(bandit, run_one, base_seed, share_init)
-    compiled = jax.jit(run_chunk, out_shardings=mesh.split)
-    params_dev = mesh.replicate(env_params)
-    prior_dev = mesh.replicate(prior) if prior is not None else None
 
     tag = None
     if resume_dir is not None:
@@ -312,23 +271,10 @@ def run_grid(
         if path is not None and path.exists():
             pieces.append(_metrics_from_npz(load_npz(path)))
             continue
-        idx = chunk_rows[c]  # the last chunk is padded with copies of the last one
-        hyper = mesh.shard(Hyper(*(np.asarray(leaf)[idx] for leaf in grid.hyper)))
-        seed = mesh.shard(grid.seed[idx])
-        if share_init:
-            distinct, which = distinct_rows(table[idx], max_distinct)
-        else:  # unused by the program; one row keeps the arguments small
-            distinct, which = table[:1], np.zeros(len(idx), np.int32)
-        out = mesh.gather(
-            compiled(
-                params_dev,
-                hyper,
-                seed,
-                prior_dev,
-                mesh.replicate(Hyper(*distinct.T)),
-                mesh.shard(which),
-            )
-        )
+        plan = program(chunk)
+        idx = plan.rows[c]  # the last chunk is padded with copies of the last one
+        args = _chunk_args(mesh, grid, table, idx, plan, params_dev, prior_dev)
+        out = mesh.gather(plan.compiled(*args))
         out = Metrics(*(None if a is None else np.asarray(a) for a in out))
         if path is not None:
             atomic_save_npz(
@@ -342,6 +288,63 @@ def run_grid(
         )
     )
     return Metrics(*(None if a is None else a[:num_learners] for a in stacked))
+
+
+class _ChunkProgram(NamedTuple):
+    compiled: Any  # jax.stages.Compiled for chunks of len(rows[0]) learners
+    rows: list  # per chunk, [C] int learner rows (the last padded with repeats)
+    share: bool  # one initial state per distinct hyper row (make_chunk_runner)
+    max_distinct: int  # distinct hyper rows of the fullest chunk
+
+
+def _chunk_rows(size: int, num_learners: int) -> list[np.ndarray]:
+    """Learner rows of each chunk of `size`; the last repeats the last learner."""
+    return [
+        np.minimum(np.arange(c * size, (c + 1) * size), num_learners - 1)
+        for c in range(math.ceil(num_learners / size))
+    ]
+
+
+def _chunk_args(
+    mesh: BatchMesh,
+    grid: Grid,
+    table: np.ndarray,
+    idx: np.ndarray,
+    plan: _ChunkProgram,
+    params_dev: Any,
+    prior_dev: Any,
+) -> tuple:
+    """The arguments of a chunk program (make_chunk_runner) for learner rows idx."""
+    hyper = mesh.shard(Hyper(*(np.asarray(leaf)[idx] for leaf in grid.hyper)))
+    if plan.share:
+        distinct, which = distinct_rows(table[idx], plan.max_distinct)
+    else:  # unused by the program; one row keeps the arguments small
+        distinct, which = table[:1], np.zeros(len(idx), np.int32)
+    return (
+        params_dev,
+        hyper,
+        mesh.shard(grid.seed[idx]),
+        prior_dev,
+        mesh.replicate(Hyper(*distinct.T)),
+        mesh.shard(which),
+    )
+
+
+def _chunk_shapes(
+    mesh: BatchMesh, size: int, width: int, params_dev: Any, prior_dev: Any
+) -> tuple:
+    """What `_chunk_args` returns for chunks of `size`, as shapes and shardings."""
+
+    def shape(n: int, dtype: Any, sharding: Any) -> jax.ShapeDtypeStruct:
+        return jax.ShapeDtypeStruct((n,), dtype, sharding=sharding)
+
+    hyper = Hyper(*[shape(size, jnp.float32, mesh.split)] * len(HYPER_FIELDS))
+    distinct = Hyper(*[shape(width, jnp.float32, mesh.replicated)] * len(HYPER_FIELDS))
+    seed, which = (
+        shape(size, jnp.uint32, mesh.split),
+        shape(size, jnp.int32, mesh.split),
+    )
+    return params_dev, hyper, seed, prior_dev, distinct, which
 
 
 def make_chunk_runner(
