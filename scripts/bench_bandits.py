@@ -28,7 +28,7 @@ if "--no-compile-cache" not in sys.argv:  # with it, compile s times cold compil
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mjx_bite import bandits, sweep  # noqa: E402
+from mjx_bite import bandits, memory, sweep  # noqa: E402
 from mjx_bite import run as runner  # noqa: E402
 from mjx_bite.bandits import linucb, pooled, reference  # noqa: E402
 from mjx_bite.synthetic import make_synthetic  # noqa: E402
@@ -60,7 +60,11 @@ def parse(argv: list[str]) -> argparse.Namespace:
         "the full-scale sweep's unseen foods have m = 960)",
     )  # fmt: skip
     p.add_argument("--steps", type=int, default=64 if cpu else 256, help="rounds T")
-    p.add_argument("--budget-gb", type=float, help="largest learner state to run")
+    p.add_argument(
+        "--budget-gb", type=float,
+        help="largest compiled peak to run (GB: arguments, outputs and temporaries "
+        "from the program's memory analysis)",
+    )  # fmt: skip
     p.add_argument("--min-seconds", type=float, default=1.0, help="timing per cell")
     p.add_argument("--ref-seconds", type=float, default=2.0, help="NumPy timing per d")
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("."))
@@ -88,7 +92,7 @@ def parse(argv: list[str]) -> argparse.Namespace:
         p.error("dims, learners, steps and pool must be positive")
     if args.budget_gb is None:  # accelerators report their memory; CPU: 4 GB
         limit = (jax.devices()[0].memory_stats() or {}).get("bytes_limit")
-        args.budget_gb = 0.4 * limit / 1e9 if limit else 4.0
+        args.budget_gb = 0.9 * limit / 1e9 if limit else 4.0
     return args
 
 
@@ -130,13 +134,14 @@ def make_learner(name: str, dim: int, pool: int) -> bandits.Bandit:
 
 def bench_jax(
     learner: bandits.Bandit, num: int, steps: int, min_seconds: float,
-    init: str = "", pool: int = 1024,
+    init: str = "", pool: int = 1024, budget: float = float("inf"),
 ):  # fmt: skip
-    """(compile seconds, seconds per call of L learners x T rounds).
+    """(compile seconds, seconds per call of L learners x T rounds, peak bytes).
 
     learner: from make_learner, over a synthetic bandit of `pool` contexts.
     init "": no warm start (jit(vmap(run))); "own" / "shared": a warm-started
     chunk as sweeps run it, every learner initialising itself or one shared state.
+    A program whose compiled peak exceeds `budget` bytes is not run (None s/call).
     """
     dim = learner.dim
     env, params = make_synthetic(jax.random.key(0), dim, K, pool_size=pool)
@@ -159,9 +164,12 @@ def bench_jax(
     start = time.perf_counter()
     fn = fn.lower(*args).compile()
     compile_s = time.perf_counter() - start
+    peak = memory.compiled_peak_bytes(fn)
+    if peak > budget:
+        return compile_s, None, peak
     call = lambda: jax.block_until_ready(fn(*args))  # noqa: E731
     call()  # warm-up
-    return compile_s, _median_seconds(call, min_seconds)
+    return compile_s, _median_seconds(call, min_seconds), peak
 
 
 def bench_reference(name: str, dim: int, seconds: float) -> float:
@@ -211,7 +219,7 @@ def main(argv: list[str]) -> None:
         "",
         f"- device: {dev.device_kind}; host CPU: {cpu_model()}; jax {jax.__version__}; "
         f"load average at start {os.getloadavg()[0]:.1f}",
-        f"- K = {K}, hyper {HYPER}, T = {args.steps} rounds per call, state budget "
+        f"- K = {K}, hyper {HYPER}, T = {args.steps} rounds per call, peak budget "
         f"{args.budget_gb:.3g} GB; `scripts/bench_bandits.py {' '.join(argv)}`",
         "- learner-steps/s = L * T / (median seconds per call), compile excluded; "
         "NumPy: float64 reference, one learner after another; GB/s (LinUCB): "
@@ -219,9 +227,9 @@ def main(argv: list[str]) -> None:
         f"(m = {args.pool} pool rows); compile s "
         f"{'without' if args.no_compile_cache else 'with'} the persistent cache",
         "",
-        "| algorithm | d | L | state MB | compile s | s/call | learner-steps/s "
-        "| NumPy steps/s | speedup | GB/s |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| algorithm | d | L | state MB | peak MB | compile s | s/call "
+        "| learner-steps/s | NumPy steps/s | speedup | GB/s |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     results, refs = {}, {}
     inits = ("own", "shared") if args.warm_start else ("",)
@@ -244,12 +252,14 @@ def main(argv: list[str]) -> None:
             for num in args.learners:
                 state = sweep.state_bytes(learner) * num
                 cell = f"| {label} | {dim} | {num} | {state / 1e6:,.1f} |"
-                if state > args.budget_gb * 1e9:
-                    lines.append(f"{cell} over budget | | | | | |")
+                comp, per_call, peak = bench_jax(
+                    learner, num, args.steps, args.min_seconds, init, args.pool,
+                    budget=args.budget_gb * 1e9,
+                )  # fmt: skip
+                cell += f" {peak / 1e6:,.1f} |"
+                if per_call is None:  # the compiled peak is over the budget
+                    lines.append(f"{cell} {comp:.1f} | over budget | | | | |")
                     continue
-                comp, per_call = bench_jax(
-                    learner, num, args.steps, args.min_seconds, init, args.pool
-                )
                 rate = num * args.steps / per_call
                 results[label, dim, num] = (rate, ref)
                 gbs = step_bytes * rate / 1e9
