@@ -68,14 +68,15 @@ def replay(
     epsilon=0.0,
     seed=0,
     prior: Prior | None = None,
+    strength=float("inf"),
     shuffle: bool = False,
     **options,
 ) -> ReplayResult:
     """Runs learners over a full-information stream of contexts and loss vectors.
 
-    Array arguments (alpha, reg, epsilon, seed) broadcast together to one [L] axis
-    (zipped, not a Cartesian product) and run as L learners in one vmapped, jitted
-    call.
+    Array arguments (alpha, reg, epsilon, seed, strength) broadcast together to one
+    [L] axis (zipped, not a Cartesian product) and run as L learners in one
+    vmapped, jitted call.
 
     Args:
       algorithm: a name in bandits.ALGORITHMS.
@@ -84,6 +85,8 @@ def replay(
       alpha, reg, epsilon: hyperparameters, scalars or arrays.
       seed: int or int array; learner randomness (and the permutation if shuffle).
       prior: optional warm start (bandits.prior_from_data).
+      strength: the prior's weight in attempts per arm (Hyper.strength), scalar
+        or array like the hyperparameters; inf keeps it as built.
       shuffle: permute the rows per seed instead of the given order.
       **options: static options for bandits.make (bias, refactor, ...).
 
@@ -107,20 +110,18 @@ def replay(
         )
     if not (np.all(np.isfinite(contexts)) and np.all(np.isfinite(losses))):
         raise ValueError("contexts and losses must be finite")
-    bandits.validate_hyper(alpha, reg, epsilon)
+    bandits.validate_hyper(alpha, reg, epsilon, strength)
     seed_arr = np.asarray(seed)
     if not np.issubdtype(seed_arr.dtype, np.integer):
         raise ValueError(f"seed must be an integer or integer array, got {seed!r}")
-    batched = any(np.ndim(v) > 0 for v in (alpha, reg, epsilon, seed))
-    shape = np.broadcast_shapes(*(np.shape(v) for v in (alpha, reg, epsilon, seed)))
+    swept = (alpha, reg, epsilon, strength, seed)
+    batched = any(np.ndim(v) > 0 for v in swept)
+    shape = np.broadcast_shapes(*(np.shape(v) for v in swept))
     if len(shape) > 1:
         raise ValueError(f"array arguments must be 1-D and broadcastable, got {shape}")
     num = int(np.prod(shape)) if shape else 1
-    hyper = Hyper(
-        *(
-            jnp.asarray(np.broadcast_to(np.asarray(v, np.float32), (num,)))
-            for v in (alpha, reg, epsilon)
-        )
+    hyper = bandits.broadcast_hyper(
+        Hyper(alpha=alpha, reg=reg, epsilon=epsilon, strength=strength), num
     )
     seeds = np.broadcast_to(seed_arr.astype(np.uint32), (num,))
     num_rows, dim = contexts.shape

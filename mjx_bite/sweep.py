@@ -27,7 +27,7 @@ from mjx_bite.io import atomic_save_npz, content_hash, load_npz
 from mjx_bite.run import Env, Metrics, make_run
 from mjx_bite.sharding import BatchMesh
 
-HYPER_FIELDS = Hyper._fields  # ("alpha", "reg", "epsilon")
+HYPER_FIELDS = Hyper._fields  # ("alpha", "reg", "epsilon", "strength")
 
 
 class Grid(NamedTuple):
@@ -244,7 +244,11 @@ def run_grid(
     Returns:
       Metrics with a leading [L] axis, as numpy arrays.
     """
-    bandits.validate_hyper(*(np.asarray(leaf) for leaf in grid.hyper))
+    # a field left at its scalar default becomes a [L] leaf like the others
+    grid = grid._replace(hyper=bandits.broadcast_hyper(grid.hyper, len(grid.seed)))
+    bandits.validate_hyper(
+        **{k: np.asarray(v) for k, v in grid.hyper._asdict().items()}
+    )
     dense_prior = prior
     bandit, prior = choose_form(bandit, env, env_params, prior, pool_form)
     mesh = BatchMesh(devices)

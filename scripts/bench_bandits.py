@@ -141,9 +141,7 @@ def bench_jax(
     dim = learner.dim
     env, params = make_synthetic(jax.random.key(0), dim, K, pool_size=pool)
     run = runner.make_run(learner, env, steps, checkpoints=(steps,))
-    hp = bandits.Hyper(
-        **{k: jnp.full((num,), v, jnp.float32) for k, v in HYPER.items()}
-    )
+    hp = bandits.broadcast_hyper(bandits.Hyper(**HYPER), num)
     prior = random_prior(dim) if init else None
     if learner.takes_index:  # a pooled learner starts from the pool and the prior
         prior = pooled.Pool(params.pool, prior)

@@ -7,15 +7,17 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
+from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment, broadcast_hyper
 from mjx_bite.bandits.egreedy import EGreedyState, make_egreedy
 from mjx_bite.bandits.linucb import LinUCBState, make_linucb
-from mjx_bite.bandits.prior import prior_from_data
+from mjx_bite.bandits.prior import FORMS as PRIOR_FORMS
+from mjx_bite.bandits.prior import prior_from_data, scaled_prior
 
-# name -> (factory, hyperparameters the algorithm uses)
+# name -> (factory, hyperparameters the algorithm uses; "strength" where its
+# init reads a prior)
 ALGORITHMS: dict[str, tuple[Callable[..., Bandit], tuple[str, ...]]] = {
-    "linucb": (make_linucb, ("alpha", "reg")),
-    "egreedy": (make_egreedy, ("reg", "epsilon")),
+    "linucb": (make_linucb, ("alpha", "reg", "strength")),
+    "egreedy": (make_egreedy, ("reg", "epsilon", "strength")),
 }
 
 
@@ -64,18 +66,20 @@ def uses(name: str) -> tuple[str, ...]:
     return ALGORITHMS[name][1]
 
 
-def validate_hyper(alpha=0.0, reg=1.0, epsilon=0.0) -> None:
+def validate_hyper(alpha=0.0, reg=1.0, epsilon=0.0, strength=float("inf")) -> None:
     """Raises ValueError naming the first out-of-range hyperparameter.
 
     Args:
       alpha: scalar or array, must be finite and >= 0.
       reg: scalar or array, must be finite and > 0.
       epsilon: scalar or array, must lie in [0, 1].
+      strength: scalar or array, must be > 0 (inf allowed, nan not).
     """
     checks = (
         ("alpha", alpha, lambda v: np.isfinite(v) & (v >= 0), ">= 0"),
         ("reg", reg, lambda v: np.isfinite(v) & (v > 0), "> 0"),
         ("epsilon", epsilon, lambda v: (v >= 0) & (v <= 1), "in [0, 1]"),
+        ("strength", strength, lambda v: v > 0, "> 0 (inf keeps the prior)"),
     )
     for name, value, ok, rule in checks:
         v = np.asarray(value, np.float64)
@@ -91,12 +95,15 @@ __all__ = [
     "Hyper",
     "LinUCBState",
     "Prior",
+    "PRIOR_FORMS",
     "augment",
+    "broadcast_hyper",
     "make",
     "make_egreedy",
     "make_for_runner",
     "make_linucb",
     "prior_from_data",
+    "scaled_prior",
     "uses",
     "validate_hyper",
 ]

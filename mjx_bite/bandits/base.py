@@ -21,17 +21,26 @@ class Hyper(NamedTuple):
     alpha: ArrayLike = 0.05  # [] LinUCB confidence-width multiplier, >= 0
     reg: ArrayLike = 1.0  # [] ridge regulariser lambda, > 0
     epsilon: ArrayLike = 0.0  # [] exploration probability of egreedy, in [0, 1]
+    # [] > 0: the prior's statistics weigh as this many attempts per arm
+    # (prior.scaled_prior); inf keeps them as built. Vmapping a Hyper maps every
+    # field, so give it as an array there too (`broadcast_hyper`).
+    strength: ArrayLike = float("inf")
 
 
 class Prior(NamedTuple):
-    """Sufficient statistics of earlier data, weighted by 1/propensity.
+    """Sufficient statistics of earlier data (bandits/prior.py has the forms).
 
-    The learner starts from A_a = reg * I + xx[a] and b_a = xc[a]. d' = d + 1 when
+    The learner starts from A_a = reg * I + xx[a] and b_a = xc[a], both scaled by
+    Hyper.strength / weight[a] (prior.scaled_prior). With theta0 (the "published"
+    form), an arm that has not been played yet is scored with theta0[a] and the
+    width of A^-1 = I / reg instead (prior.unplayed_override). d' = d + 1 when
     the learner prepends the bias feature.
     """
 
-    xx: jax.Array  # [K, d', d'] float32, sum over earlier rows of x x^T / p
-    xc: jax.Array  # [K, d'] float32, sum over earlier rows of c x / p
+    xx: jax.Array  # [K, d', d'] float32, sum over earlier rows of w x x^T
+    xc: jax.Array  # [K, d'] float32, sum over earlier rows of w c x
+    theta0: jax.Array | None = None  # [K, d'] float32 "published" fit, else None
+    weight: jax.Array | None = None  # [K] float32 sum of the rows' w per arm
 
 
 class Bandit(NamedTuple):
@@ -70,6 +79,20 @@ class Bandit(NamedTuple):
     max_refresh_every: int | None = None
     options: tuple[tuple[str, Any], ...] = ()
     takes_index: bool = False
+
+
+def broadcast_hyper(hp: Hyper, num: int) -> Hyper:
+    """Every field of hp as a [num] float32 array (a learner axis for vmap).
+
+    Args:
+      hp: scalars or arrays broadcastable to [num] (e.g. a field left at its
+        scalar default).
+      num: L.
+
+    Returns:
+      Hyper with each leaf [L] float32.
+    """
+    return Hyper(*(jnp.broadcast_to(jnp.asarray(v, jnp.float32), (num,)) for v in hp))
 
 
 def augment(x: jax.Array, bias: bool) -> jax.Array:

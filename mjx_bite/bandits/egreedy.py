@@ -18,6 +18,7 @@ import jax.numpy as jnp
 
 from mjx_bite.bandits import ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
+from mjx_bite.bandits.prior import scaled_prior, unplayed_override
 
 
 class EGreedyState(NamedTuple):
@@ -30,6 +31,9 @@ class EGreedyState(NamedTuple):
     )  # [K, d'] float32 A^-1 b, kept incrementally, re-derived at refresh
     gram: jax.Array | None  # [K, d', d'] float32 A itself, only with refactor=True
     count: jax.Array  # [K] int32 pulls per arm
+    # [K, d'] float32 a "published" prior's fit, scoring arms not yet played;
+    # None for other priors
+    theta0: jax.Array | None = None
 
 
 def explore(
@@ -79,6 +83,7 @@ def make_egreedy(
     width = dim + int(bias)
 
     def init(hp: Hyper, prior: Prior | None = None) -> EGreedyState:
+        prior = scaled_prior(prior, hp.strength)
         a_inv, b, gram = ridge.initial_statistics(num_arms, width, hp.reg, prior)
         return EGreedyState(
             a_inv=a_inv,
@@ -86,13 +91,17 @@ def make_egreedy(
             theta=jnp.einsum("kij,kj->ki", a_inv, b),
             gram=gram if refactor else None,
             count=jnp.zeros((num_arms,), jnp.int32),
+            theta0=ridge.prior_fit(num_arms, width, prior),
         )
 
     def select(
         key: jax.Array, state: EGreedyState, x: jax.Array, hp: Hyper
     ) -> tuple[jax.Array, jax.Array]:
         x = augment(x, bias)
-        return explore(key, state.theta @ x, hp.epsilon)
+        score = state.theta @ x
+        if state.theta0 is not None:  # unplayed arms: the prior's fit
+            score = unplayed_override(state.count, score, None, state.theta0 @ x)[0]
+        return explore(key, score, hp.epsilon)
 
     def update(
         state: EGreedyState,
@@ -119,6 +128,7 @@ def make_egreedy(
             theta=state.theta.at[action].set(theta_arm + gain * u),
             gram=gram,
             count=state.count.at[action].add(1),
+            theta0=state.theta0,
         )
 
     def refresh(state: EGreedyState, hp: Hyper) -> EGreedyState:
@@ -130,7 +140,9 @@ def make_egreedy(
         return state._replace(a_inv=a_inv, theta=theta)
 
     def theta(state: EGreedyState) -> jax.Array:
-        return state.theta
+        if state.theta0 is None:
+            return state.theta
+        return jnp.where((state.count == 0)[:, None], state.theta0, state.theta)
 
     options = dict(
         bias=bias, importance_weighted=importance_weighted, refactor=refactor

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 
 from mjx_bite.bandits import deferred, ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
+from mjx_bite.bandits.prior import scaled_prior, unplayed_override
 
 
 class LinUCBState(NamedTuple):
@@ -26,6 +27,9 @@ class LinUCBState(NamedTuple):
     gram: jax.Array | None  # [K, d', d'] float32 A itself, only with refactor=True
     count: jax.Array  # [K] int32 pulls per arm
     pending: deferred.Pending | None = None  # update_form="deferred" only
+    # [K, d'] float32 a "published" prior's fit, scoring arms not yet played
+    # (with the width of I / reg); None for other priors
+    theta0: jax.Array | None = None
 
 
 UPDATE_FORMS = ("auto", "set", "add", "deferred")
@@ -96,6 +100,7 @@ def make_linucb(
     is_deferred = update_form == "deferred"
 
     def init(hp: Hyper, prior: Prior | None = None) -> LinUCBState:
+        prior = scaled_prior(prior, hp.strength)
         a_inv, b, gram = ridge.initial_statistics(num_arms, width, hp.reg, prior)
         return LinUCBState(
             a_inv=a_inv,
@@ -103,6 +108,7 @@ def make_linucb(
             gram=gram if refactor else None,
             count=jnp.zeros((num_arms,), jnp.int32),
             pending=deferred.empty(deferred_slots, width) if is_deferred else None,
+            theta0=ridge.prior_fit(num_arms, width, prior),
         )
 
     def _products(state: LinUCBState, x: jax.Array) -> jax.Array:
@@ -119,6 +125,11 @@ def make_linucb(
         u = _products(state, x)
         mean = jnp.einsum("kj,kj->k", state.b, u)
         width_sq = jnp.maximum(jnp.einsum("kj,j->k", u, x), 0.0)
+        if state.theta0 is not None:  # unplayed arms: the prior's fit, I / reg
+            cold = jnp.dot(x, x) / jnp.asarray(hp.reg, jnp.float32)
+            mean, width_sq = unplayed_override(
+                state.count, mean, width_sq, state.theta0 @ x, cold
+            )
         score = mean - jnp.asarray(hp.alpha, jnp.float32) * jnp.sqrt(width_sq)
         action = jnp.argmin(score).astype(jnp.int32)  # first minimum: lowest index
         return action, jnp.float32(1.0)
@@ -149,7 +160,8 @@ def make_linucb(
         gram = state.gram
         if refactor:
             gram = gram.at[action].add(jnp.outer(x, x))
-        return LinUCBState(a_inv, b, gram, state.count.at[action].add(1), pending)
+        count = state.count.at[action].add(1)
+        return LinUCBState(a_inv, b, gram, count, pending, state.theta0)
 
     def refresh(state: LinUCBState, hp: Hyper) -> LinUCBState:
         del hp
@@ -164,7 +176,10 @@ def make_linucb(
         a_inv = state.a_inv
         if is_deferred:  # with the buffered corrections applied
             a_inv = deferred.flush(a_inv, state.pending)[0]
-        return jnp.einsum("kij,kj->ki", a_inv, state.b)
+        theta = jnp.einsum("kij,kj->ki", a_inv, state.b)
+        if state.theta0 is not None:  # what select scores with
+            theta = jnp.where((state.count == 0)[:, None], state.theta0, theta)
+        return theta
 
     options = dict(bias=bias, refactor=refactor, update_form=update_form)
     if is_deferred:

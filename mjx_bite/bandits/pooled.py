@@ -30,6 +30,12 @@ inverses. It pays where m < d': the full-scale sweep has m = 960 unseen-food
 instances at d' = 2049. The estimate is recomputed from H and r at every step
 (nothing incremental to drift), like LinUCB's score in linucb.py.
 
+A "published" prior (bandits/prior.py) scores an arm that has not been played
+with its fit theta0 and the width of A^-1 = I / reg; in pool coordinates
+that is f_a = Z theta0_a [m] and x_j.x_j / reg, kept as `prior_fit` and
+`norm_sq`. The statistics (H, g) start from the prior's (xx, xc) as usual, so
+after its first play an arm is the ordinary learner.
+
 The learner's context input is the pool position j ([] int32, `Round.index`),
 not the context vector: `Bandit.takes_index` is set, and `run.make_run` feeds
 it `Round.index`. Its `init` takes a `Pool` (the pool's raw contexts and the
@@ -45,6 +51,7 @@ import jax.numpy as jnp
 
 from mjx_bite.bandits import egreedy, ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
+from mjx_bite.bandits.prior import scaled_prior, unplayed_override
 
 ALGORITHMS = ("linucb", "egreedy")
 
@@ -63,6 +70,9 @@ class PooledState(NamedTuple):
     prior_loss: jax.Array  # [K, m] float32 g_a = Z theta0_a (constant)
     residual: jax.Array  # [K, m] float32 r_a, weighted (c - g) summed per row
     count: jax.Array  # [K] int32 pulls per arm
+    # a "published" prior only (else None): scores of arms not yet played
+    prior_fit: jax.Array | None = None  # [K, m] float32 Z theta0_a
+    norm_sq: jax.Array | None = None  # [m] float32 x_j.x_j
 
 
 def make_pooled(
@@ -105,21 +115,25 @@ def make_pooled(
                 f"pool contexts are {pool.contexts.shape}; the learner was made for "
                 f"[{pool_size}, {dim}]"
             )
-        if pool.prior is None:  # A0 = reg I, b0 = 0: H = Z Z^T / reg for every arm
+        prior = scaled_prior(pool.prior, hp.strength)
+        if prior is None:  # A0 = reg I, b0 = 0: H = Z Z^T / reg for every arm
             reg = jnp.asarray(hp.reg, jnp.float32)
             gram = jnp.broadcast_to(z @ z.T / reg, (num_arms, pool_size, pool_size))
             prior_loss = jnp.zeros((num_arms, pool_size), jnp.float32)
         else:
-            a_inv, b0, _ = ridge.initial_statistics(num_arms, width, hp.reg, pool.prior)
+            a_inv, b0, _ = ridge.initial_statistics(num_arms, width, hp.reg, prior)
             za = jnp.einsum("mi,kij->kmj", z, a_inv)  # [K, m, d'] Z A0^-1
             gram = jnp.einsum("kmj,nj->kmn", za, z)
             gram = 0.5 * (gram + jnp.swapaxes(gram, 1, 2))
             prior_loss = jnp.einsum("kmj,kj->km", za, b0)
+        theta0 = ridge.prior_fit(num_arms, width, prior)
         return PooledState(
             gram=gram,
             prior_loss=prior_loss,
             residual=jnp.zeros((num_arms, pool_size), jnp.float32),
             count=jnp.zeros((num_arms,), jnp.int32),
+            prior_fit=None if theta0 is None else theta0 @ z.T,
+            norm_sq=None if theta0 is None else jnp.einsum("mi,mi->m", z, z),
         )
 
     def select(key: jax.Array, state: PooledState, j: jax.Array, hp: Hyper):
@@ -138,9 +152,8 @@ def make_pooled(
         # out (2.0x the learner-steps/s of gather-and-set on the 2-core CPU)
         gram = state.gram.at[action].add(-scale * jnp.outer(h, h))
         step = weight * (jnp.asarray(loss, jnp.float32) - state.prior_loss[action, j])
-        return PooledState(
+        return state._replace(
             gram=gram,
-            prior_loss=state.prior_loss,
             residual=state.residual.at[action, j].add(step),
             count=state.count.at[action].add(1),
         )
@@ -151,7 +164,10 @@ def make_pooled(
 
     def theta(state: PooledState) -> jax.Array:
         """[K, m] loss estimates theta_a . x_j at every pool row."""
-        return state.prior_loss + jnp.einsum("kjm,km->kj", state.gram, state.residual)
+        est = state.prior_loss + jnp.einsum("kjm,km->kj", state.gram, state.residual)
+        if state.prior_fit is not None:  # what select scores with
+            est = jnp.where((state.count == 0)[:, None], state.prior_fit, est)
+        return est
 
     options = dict(bias=bias, form="pooled", pool_size=pool_size)
     if not is_linucb:
@@ -169,9 +185,14 @@ def pool_scores(state: PooledState, j: jax.Array, hp: Hyper, linucb: bool) -> ja
     """
     rows = state.gram[:, j, :]  # [K, m] H_a[j]
     mean = state.prior_loss[:, j] + jnp.einsum("km,km->k", rows, state.residual)
+    width_sq = jnp.maximum(rows[:, j], 0.0) if linucb else None
+    if state.prior_fit is not None:  # unplayed arms: the prior's fit, I / reg
+        cold = state.norm_sq[j] / jnp.asarray(hp.reg, jnp.float32)
+        mean, width_sq = unplayed_override(
+            state.count, mean, width_sq, state.prior_fit[:, j], cold
+        )
     if not linucb:
         return mean
-    width_sq = jnp.maximum(rows[:, j], 0.0)
     return mean - jnp.asarray(hp.alpha, jnp.float32) * jnp.sqrt(width_sq)
 
 

@@ -1,11 +1,37 @@
-"""Warm-start statistics from logged data of previously seen foods."""
+"""Warm-start statistics from logged data of previously seen foods, and their strength.
+
+Two forms build the statistics of `Prior` (DESIGN.md, Contracts):
+
+- "weighted": every logged row enters its action's statistics with weight 1/p,
+  as the learners' own updates do: xx_a = sum x x^T / p, xc_a = sum c x / p.
+- "published": the published system's warm start (Gordon et al., the code of
+  personalrobotics/conban_spanet, branch iros), inconsistency included. Its
+  estimate theta0 is the unregularised least-squares fit of the rows' doubly
+  robust loss vectors l_DR [n, K] on x (every row counts for every arm), while
+  its statistics count only the rows whose logged action was a, unweighted:
+  xx_a = sum x x^T, xc_a = sum x l_DR[a]. Until arm a is first played, the
+  original scores it with theta0_a and the width of A^-1 = I / reg (it ignores
+  xx_a); its first play sets A_a = reg I + xx_a + x x^T / p and re-solves, so
+  from then on the arm is the ordinary learner started from (xx_a, xc_a). The
+  learners here keep A_a^-1 = (reg I + xx_a)^-1 from the start and override an
+  unplayed arm's score (`unplayed_override`), which equals the original up to
+  float rounding without re-inverting on the first play.
+
+`Hyper.strength` = n rescales a prior so that each arm's statistics weigh as n
+attempts: xx_a and xc_a are multiplied by n / weight_a (weight_a: the arm's rows
+for "published", the sum of their 1/p for "weighted"); theta0 is not scaled.
+n = inf keeps the statistics bitwise (`scaled_prior`).
+"""
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from mjx_bite.bandits.base import Prior
+
+FORMS = ("weighted", "published", "none")
 
 
 def prior_from_data(
@@ -15,23 +41,82 @@ def prior_from_data(
     propensities: np.ndarray | None = None,
     num_arms: int = 6,
     bias: bool = True,
-) -> Prior:
-    """Sums logged observations into per-arm ridge statistics, weighted by 1/p.
+    *,
+    form: str = "weighted",
+    loss_vectors: np.ndarray | None = None,
+) -> Prior | None:
+    """Sums logged observations into per-arm ridge statistics (module docstring).
 
-    Accumulates in float64 and returns float32, so that many rows do not lose
-    precision before the learner sees them.
+    Accumulates in float64 on the host and returns float32, so that many rows do
+    not lose precision before the learner sees them. Everything is validated
+    before any arithmetic.
 
     Args:
       contexts: [n, d] raw contexts (without the bias feature).
-      actions: [n] int actions in [0, num_arms).
-      losses: [n] observed losses.
+      actions: [n] int logged actions in [0, num_arms).
+      losses: [n] observed losses ("weighted"; "published" uses loss_vectors).
       propensities: [n] logging probabilities in (0, 1]; None means 1.
+        "published" does not weight by them (its l_DR already holds 1/p).
       num_arms: K.
       bias: prepend the constant-1 feature, as the learners do.
+      form: "weighted", "published" or "none".
+      loss_vectors: [n, K] doubly robust loss vectors of the rows (e.g.
+        `imputation.impute_dr`); required by "published", refused otherwise.
 
     Returns:
-      Prior(xx [K, d', d'], xc [K, d']).
+      "weighted": Prior(xx [K, d', d'], xc [K, d'], theta0=None, weight [K]).
+      "published": Prior(xx, xc, theta0 [K, d'], weight [K] rows per arm), with
+        theta0 the minimum-norm least-squares solution (float64 SVD,
+        `np.linalg.lstsq`), so it is defined when d' > n (underdetermined).
+      "none": None.
+      All arrays float32; d' = d + bias.
     """
+    if form not in FORMS:
+        raise ValueError(f"prior form must be one of {FORMS}, got {form!r}")
+    x, a, c, p = _checked_rows(contexts, actions, losses, propensities, num_arms)
+    n = x.shape[0]
+    if form == "published":
+        lv = None if loss_vectors is None else np.asarray(loss_vectors, np.float64)
+        if lv is None or lv.shape != (n, num_arms):
+            got = None if lv is None else lv.shape
+            raise ValueError(
+                f"form 'published' needs loss_vectors [{n}, {num_arms}] (the rows' "
+                f"DR loss vectors), got {got}"
+            )
+        if not np.all(np.isfinite(lv)):
+            raise ValueError("loss_vectors must be finite")
+    elif loss_vectors is not None:
+        raise ValueError(
+            f"loss_vectors are used only by form 'published', not {form!r}"
+        )
+    if form == "none":
+        return None
+    if bias:
+        x = np.concatenate([np.ones((n, 1)), x], axis=1)
+    onehot = np.eye(num_arms)[a]  # [n, K]
+    if form == "weighted":
+        w = onehot / p[:, None]  # [n, K] weight of each row in each arm
+        xx = np.einsum("nk,ni,nj->kij", w, x, x)
+        xc = np.einsum("nk,n,ni->ki", w, c, x)
+        return Prior(
+            xx=jnp.asarray(xx, jnp.float32),
+            xc=jnp.asarray(xc, jnp.float32),
+            weight=jnp.asarray(w.sum(0), jnp.float32),
+        )
+    # "published": the logged action's rows, unweighted; the fit over all rows
+    xx = np.einsum("nk,ni,nj->kij", onehot, x, x)
+    xc = np.einsum("nk,nk,ni->ki", onehot, lv, x)
+    theta0 = np.linalg.lstsq(x, lv, rcond=None)[0].T  # [K, d'] minimum norm
+    return Prior(
+        xx=jnp.asarray(xx, jnp.float32),
+        xc=jnp.asarray(xc, jnp.float32),
+        theta0=jnp.asarray(theta0, jnp.float32),
+        weight=jnp.asarray(onehot.sum(0), jnp.float32),
+    )
+
+
+def _checked_rows(contexts, actions, losses, propensities, num_arms):
+    """Validated (x [n, d], a [n], c [n], p [n]) as float64 / int arrays."""
     if not (isinstance(num_arms, int | np.integer) and num_arms >= 1):
         raise ValueError(f"num_arms must be a positive integer, got {num_arms!r}")
     x = np.asarray(contexts, np.float64)
@@ -57,9 +142,63 @@ def prior_from_data(
         raise ValueError("propensities must lie in (0, 1]")
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(c))):
         raise ValueError("contexts and losses must be finite")
-    if bias:
-        x = np.concatenate([np.ones((n, 1)), x], axis=1)
-    onehot = np.eye(num_arms)[a] / p[:, None]  # [n, K] weights per arm
-    xx = np.einsum("nk,ni,nj->kij", onehot, x, x)
-    xc = np.einsum("nk,n,ni->ki", onehot, c, x)
-    return Prior(xx=jnp.asarray(xx, jnp.float32), xc=jnp.asarray(xc, jnp.float32))
+    return x, a, c, p
+
+
+def scaled_prior(prior: Prior | None, strength: jax.Array | float) -> Prior | None:
+    """The prior with each arm's statistics scaled to weigh as `strength` attempts.
+
+    xx_a and xc_a are multiplied by strength / weight_a; theta0 and weight are
+    kept. strength = inf leaves them bitwise: a Python inf skips the multiply,
+    a traced inf multiplies by exactly 1. An arm with weight 0 (no prior rows)
+    has zero statistics and is left as it is. A finite strength on a prior
+    without `weight` (built by hand as Prior(xx, xc)) has no defined scale: the
+    statistics become NaN, so the misuse shows in every score.
+
+    Args:
+      prior: warm-start statistics or None (returned as is).
+      strength: [] n > 0 (Hyper.strength), inf for "as built".
+
+    Returns:
+      Prior of the same structure, float32.
+    """
+    if prior is None or (isinstance(strength, float) and strength == float("inf")):
+        return prior
+    strength = jnp.asarray(strength, jnp.float32)
+    if prior.weight is None:
+        weight = jnp.full(prior.xc.shape[:1], jnp.nan, jnp.float32)
+    else:
+        weight = jnp.asarray(prior.weight, jnp.float32)
+    ratio = strength / jnp.where(weight > 0, weight, jnp.float32(1.0))
+    keep = jnp.isinf(strength) | (weight == 0)
+    scale = jnp.where(keep, jnp.float32(1.0), ratio)  # [K]
+    return prior._replace(
+        xx=jnp.asarray(prior.xx, jnp.float32) * scale[:, None, None],
+        xc=jnp.asarray(prior.xc, jnp.float32) * scale[:, None],
+    )
+
+
+def unplayed_override(
+    count: jax.Array,
+    mean: jax.Array,
+    width_sq: jax.Array | None,
+    prior_mean: jax.Array,
+    cold_width_sq: jax.Array | None = None,
+) -> tuple[jax.Array, jax.Array | None]:
+    """Scores of arms never played under a "published" prior (module docstring).
+
+    Args:
+      count: [K] int32 plays per arm.
+      mean: [K] theta_a.x of the learner's statistics.
+      width_sq: [K] x^T A_a^-1 x, or None (a learner without a width).
+      prior_mean: [K] theta0_a.x, the prior's fit.
+      cold_width_sq: [] x.x / reg, the width of A^-1 = I / reg (with width_sq).
+
+    Returns:
+      (mean [K], width_sq [K] or None) with unplayed arms' entries replaced.
+    """
+    unplayed = count == 0
+    mean = jnp.where(unplayed, prior_mean, mean)
+    if width_sq is not None:
+        width_sq = jnp.where(unplayed, cold_width_sq, width_sq)
+    return mean, width_sq

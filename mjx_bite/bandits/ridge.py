@@ -52,6 +52,19 @@ def initial_statistics(
     return a_inv, jnp.asarray(prior.xc, jnp.float32), gram
 
 
+def prior_fit(num_arms: int, dim: int, prior: Prior | None) -> jax.Array | None:
+    """The prior's theta0 [K, d'] float32 (a "published" prior), else None."""
+    if prior is None or prior.theta0 is None:
+        return None
+    theta0 = jnp.asarray(prior.theta0, jnp.float32)
+    if theta0.shape != (num_arms, dim):
+        raise ValueError(
+            f"prior has theta0 of shape {theta0.shape}; the learner needs "
+            f"{(num_arms, dim)} (d' includes the bias)"
+        )
+    return theta0
+
+
 def invert_spd(gram: jax.Array) -> jax.Array:
     """Inverse of a symmetric positive-definite matrix, exactly symmetrised.
 

@@ -85,8 +85,8 @@ def test_options_change_widths(name):
 
 def test_registry():
     assert set(NAMES) == {"linucb", "egreedy"}
-    assert bandits.uses("linucb") == ("alpha", "reg")
-    assert bandits.uses("egreedy") == ("reg", "epsilon")
+    assert bandits.uses("linucb") == ("alpha", "reg", "strength")
+    assert bandits.uses("egreedy") == ("reg", "epsilon", "strength")
     for name in NAMES:
         b = bandits.make(name, 5, 7)
         assert (b.name, b.num_arms, b.dim) == (name, 5, 7)
@@ -239,6 +239,7 @@ def test_vmapped_units_equal_single_learners(name, key):
         alpha=jnp.asarray([0.0, 0.5, 2.0], jnp.float32),
         reg=jnp.asarray([0.5, 1.0, 4.0], jnp.float32),
         epsilon=jnp.asarray([0.0, 0.3, 1.0], jnp.float32),
+        strength=jnp.full((num,), jnp.inf, jnp.float32),
     )
     keys = jax.random.split(key, num)
     x = jnp.asarray([0.2, 1.0, -0.7], jnp.float32)
