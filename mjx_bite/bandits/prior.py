@@ -169,9 +169,9 @@ def scaled_prior(prior: Prior | None, strength: jax.Array | float) -> Prior | No
         weight = jnp.full(prior.xc.shape[:1], jnp.nan, jnp.float32)
     else:
         weight = jnp.asarray(prior.weight, jnp.float32)
-    ratio = strength / jnp.where(weight > 0, weight, jnp.float32(1.0))
-    keep = jnp.isinf(strength) | (weight == 0)
-    scale = jnp.where(keep, jnp.float32(1.0), ratio)  # [K]
+    # an arm without rows has zero statistics: any finite scale keeps them 0
+    ratio = strength / jnp.where(weight == 0, jnp.float32(1.0), weight)  # NaN stays
+    scale = jnp.where(jnp.isinf(strength), jnp.float32(1.0), ratio)  # [K]
     return prior._replace(
         xx=jnp.asarray(prior.xx, jnp.float32) * scale[:, None, None],
         xc=jnp.asarray(prior.xc, jnp.float32) * scale[:, None],

@@ -8,6 +8,14 @@ prepended, updates weighted by 1/p for importance-weighted epsilon-greedy, and
 ties broken toward the lowest arm index. It differs only in precision (float64)
 and in keeping theta = A^-1 b exactly instead of incrementally.
 
+A "published" prior (one with theta0, bandits/prior.py) is followed as the
+published code updates it, written out independently of the JAX learners'
+shortcut: A_a^-1 starts at I / reg and theta_a at theta0_a; each play of arm a
+adds w x x^T and w c x to A_a = reg I + xx_a and b_a = xc_a, then re-solves
+theta_a = A_a^-1 b_a and re-inverts A_a^-1 from A_a (`init_published`,
+`update_published`). Hyper.strength rescales xx_a, xc_a by n / weight_a here
+too, in float64.
+
 Randomness is not drawn here: epsilon-greedy takes, per round, the uniform that
 decides whether to explore and the arm it would explore to, so a caller can feed
 it the very draws a JAX learner made (or any others).
@@ -62,6 +70,37 @@ def augment(x: np.ndarray, bias: bool) -> np.ndarray:
     return np.concatenate([np.ones(1), x]) if bias else x
 
 
+class PublishedState(NamedTuple):
+    """State of one reference learner under a "published" prior (float64)."""
+
+    gram: np.ndarray  # [K, d', d'] A_a = reg I + xx_a + sum of w x x^T
+    a_inv: np.ndarray  # [K, d', d'] I / reg until arm a is played, then A_a^-1
+    b: np.ndarray  # [K, d'] xc_a + sum of w c x
+    theta: np.ndarray  # [K, d'] theta0_a until arm a is played, then A_a^-1 b_a
+    count: np.ndarray  # [K] int64 pulls per arm
+
+
+def _statistics(
+    num_arms: int, width: int, hp: Hyper, prior: Prior
+) -> tuple[np.ndarray, np.ndarray]:
+    """(xx [K, d', d'], xc [K, d']) float64, scaled by strength / weight per arm."""
+    xx = np.asarray(prior.xx, np.float64)
+    xc = np.array(prior.xc, np.float64)
+    if xx.shape != (num_arms, width, width) or xc.shape != (num_arms, width):
+        raise ValueError(
+            f"prior has shapes xx {xx.shape}, xc {xc.shape}; the learner needs "
+            f"xx {(num_arms, width, width)} and xc {(num_arms, width)}"
+        )
+    strength = float(getattr(hp, "strength", np.inf))
+    if np.isinf(strength):
+        return xx, xc
+    weight = np.asarray(prior.weight, np.float64)
+    scale = np.ones(num_arms)
+    has_rows = weight > 0
+    scale[has_rows] = strength / weight[has_rows]
+    return xx * scale[:, None, None], xc * scale[:, None]
+
+
 def init(
     num_arms: int, dim: int, hp: Hyper, prior: Prior | None = None, bias: bool = True
 ) -> RefState:
@@ -86,17 +125,57 @@ def init(
         a_inv = np.broadcast_to(eye / reg, (num_arms, width, width)).copy()
         b = np.zeros((num_arms, width))
     else:
-        xx = np.asarray(prior.xx, np.float64)
-        b = np.array(prior.xc, np.float64)
-        if xx.shape != (num_arms, width, width) or b.shape != (num_arms, width):
-            raise ValueError(
-                f"prior has shapes xx {xx.shape}, xc {b.shape}; the learner needs "
-                f"xx {(num_arms, width, width)} and xc {(num_arms, width)}"
-            )
+        xx, b = _statistics(num_arms, width, hp, prior)
         a_inv = np.linalg.inv(xx + reg * eye)
         a_inv = 0.5 * (a_inv + np.swapaxes(a_inv, 1, 2))
     theta = np.einsum("kij,kj->ki", a_inv, b)
     return RefState(a_inv, b, theta, np.zeros(num_arms, np.int64))
+
+
+def init_published(
+    num_arms: int, dim: int, hp: Hyper, prior: Prior, bias: bool = True
+) -> PublishedState:
+    """Initial state under a "published" prior, as the published code sets it.
+
+    Args:
+      num_arms: K.
+      dim: raw context width d.
+      hp: hyperparameters (scalars): reg > 0, strength.
+      prior: Prior with theta0 [K, d'] (and weight [K] for a finite strength).
+      bias: prepend the constant-1 feature.
+
+    Returns:
+      PublishedState.
+    """
+    width = dim + int(bias)
+    reg = float(hp.reg)
+    if not reg > 0:
+        raise ValueError(f"reg must be > 0; got {reg}")
+    xx, xc = _statistics(num_arms, width, hp, prior)
+    theta0 = np.array(prior.theta0, np.float64)
+    if theta0.shape != (num_arms, width):
+        raise ValueError(f"theta0 must be {(num_arms, width)}, got {theta0.shape}")
+    eye = np.eye(width)
+    cold = np.broadcast_to(eye / reg, (num_arms, width, width)).copy()
+    return PublishedState(
+        reg * eye + xx, cold, xc, theta0, np.zeros(num_arms, np.int64)
+    )
+
+
+def update_published(
+    state: PublishedState, x: np.ndarray, action: int, loss: float, weight: float
+) -> PublishedState:
+    """The published update of arm `action` (in place; returns state).
+
+    A_a += w x x^T and b_a += w c x, then theta_a = solve(A_a, b_a) and A_a^-1 =
+    inv(A_a): the first play of an arm brings in its prior statistics.
+    """
+    state.gram[action] += weight * np.outer(x, x)
+    state.b[action] += weight * loss * x
+    state.theta[action] = np.linalg.solve(state.gram[action], state.b[action])
+    state.a_inv[action] = np.linalg.inv(state.gram[action])
+    state.count[action] += 1
+    return state
 
 
 def scores(algorithm: str, state: RefState, x: np.ndarray, hp: Hyper) -> np.ndarray:
@@ -194,7 +273,8 @@ def run(
       forced: (actions [T] int, losses [T], probs [T]) to update with, in
         History's order (a closed-loop History[:3] fits).
       num_arms: K; required with `forced` (with `loss_table` it is its width).
-      prior: optional warm start, as for the JAX learners.
+      prior: optional warm start, as for the JAX learners; one with theta0
+        ("published") runs init_published / update_published.
       bias: prepend the constant-1 feature.
       importance_weighted: egreedy weights updates by 1/p (True) or 1.
       explore_u: [T] uniforms for egreedy (default: never explore).
@@ -225,7 +305,13 @@ def run(
     _check(algorithm, num_arms, dim)
     u_all = np.ones(horizon) if explore_u is None else np.asarray(explore_u, np.float64)
     arm_all = np.zeros(horizon, np.int64) if explore_arm is None else explore_arm
-    state = init(num_arms, dim, hp, prior, bias)
+    published = prior is not None and getattr(prior, "theta0", None) is not None
+    if published:
+        state = init_published(num_arms, dim, hp, prior, bias)
+        learn = update_published
+    else:
+        state = init(num_arms, dim, hp, prior, bias)
+        learn = update
     weighted = algorithm == "egreedy" and importance_weighted
     out = History(
         np.zeros(horizon, np.int64),
@@ -243,5 +329,5 @@ def run(
         else:  # record the decision, learn from the given history
             action, loss, prob = int(forced[0][t]), forced[1][t], float(forced[2][t])
         out.losses[t] = loss
-        update(state, x, action, float(loss), 1.0 / prob if weighted else 1.0)
+        learn(state, x, action, float(loss), 1.0 / prob if weighted else 1.0)
     return out
