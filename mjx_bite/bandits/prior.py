@@ -96,6 +96,9 @@ def prior_from_data(
     onehot = np.eye(num_arms)[a]  # [n, K]
     if form == "weighted":
         w = onehot / p[:, None]  # [n, K] weight of each row in each arm
+        # the einsum keeps this form's output bitwise what it always was; the
+        # batched product of _arm_sums sums in another order, which changes a few
+        # float32 entries at d' = 2049 (docs/prior_sums.md)
         xx = np.einsum("nk,ni,nj->kij", w, x, x)
         xc = np.einsum("nk,n,ni->ki", w, c, x)
         return Prior(
@@ -104,8 +107,7 @@ def prior_from_data(
             weight=jnp.asarray(w.sum(0), jnp.float32),
         )
     # "published": the logged action's rows, unweighted; the fit over all rows
-    xx = np.einsum("nk,ni,nj->kij", onehot, x, x)
-    xc = np.einsum("nk,nk,ni->ki", onehot, lv, x)
+    xx, xc = _arm_sums(x, onehot, lv)
     theta0 = np.linalg.lstsq(x, lv, rcond=None)[0].T  # [K, d'] minimum norm
     return Prior(
         xx=jnp.asarray(xx, jnp.float32),
@@ -113,6 +115,19 @@ def prior_from_data(
         theta0=jnp.asarray(theta0, jnp.float32),
         weight=jnp.asarray(onehot.sum(0), jnp.float32),
     )
+
+
+def _arm_sums(
+    x: np.ndarray, w: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-arm weighted sums (xx [K, d', d'], xc [K, d']), float64.
+
+    xx_k = sum_n w[n, k] x_n x_n^T and xc_k = sum_n w[n, k] c[n, k] x_n, with x
+    [n, d'], w [n, K] and c [n, K]: one batched BLAS product over a one-hot
+    weighting (scripts/bench_prior.py times it against the einsum).
+    """
+    xw = w.T[:, :, None] * x[None]  # [K, n, d'] rows weighted for each arm
+    return np.matmul(xw.transpose(0, 2, 1), x), (w * c).T @ x
 
 
 def _checked_rows(contexts, actions, losses, propensities, num_arms):
