@@ -36,6 +36,7 @@ def _hyper(num):
         alpha=jnp.linspace(0.0, 1.0, num, dtype=jnp.float32),
         reg=jnp.linspace(0.5, 2.0, num, dtype=jnp.float32),
         epsilon=jnp.linspace(0.0, 0.5, num, dtype=jnp.float32),
+        strength=jnp.full((num,), jnp.inf, jnp.float32),
     )
 
 
@@ -150,6 +151,7 @@ def test_regret_far_below_uniform(name):
         alpha=jnp.repeat(jnp.asarray([s[1] for s in rows], jnp.float32), seeds),
         reg=jnp.ones((len(rows) * seeds,), jnp.float32),
         epsilon=jnp.repeat(jnp.asarray([s[2] for s in rows], jnp.float32), seeds),
+        strength=jnp.full((len(rows) * seeds,), jnp.inf, jnp.float32),
     )
     run = runner.make_run(
         bandits.make(name, K, 8), env, horizon, checkpoints=checkpoints

@@ -393,3 +393,17 @@ def test_pooled_agrees_with_dense_under_published_prior(name, strength):
     grid = build_grid(name, axes, num_seeds=2)
     assert_forms_agree(bandits.make_for_runner(name, K, dim), env, params, grid,
                        60, prior)  # fmt: skip
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_replay_sweeps_strength_per_learner(name):
+    """replay's strength broadcasts like the hyperparameters: learner i of an
+    array call equals a scalar call with its strength."""
+    contexts, table = _stream(40)
+    prior = _published()
+    hp = dict(alpha=0.5, reg=1.0, epsilon=0.2)
+    strengths = np.array([np.inf, 2.0, 30.0])
+    many = replay(name, contexts, table, prior=prior, strength=strengths, **hp)
+    for i, n in enumerate(strengths):
+        one = replay(name, contexts, table, prior=prior, strength=float(n), **hp)
+        np.testing.assert_array_equal(many.actions[i], one.actions)
