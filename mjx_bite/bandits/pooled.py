@@ -31,8 +31,9 @@ instances at d' = 2049. The estimate is recomputed from H and r at every step
 (nothing incremental to drift), like LinUCB's score in linucb.py.
 
 A "published" prior (bandits/prior.py) scores an arm that has not been played
-with its fit theta0 and the width of A^-1 = I / reg; in pool coordinates
-that is f_a = Z theta0_a [m] and x_j.x_j / reg, kept as `prior_fit` and
+with its least-squares fit Prior.theta0 (not the ridge estimate A0^-1 b0
+above) and the width of A^-1 = I / reg; in pool coordinates that is
+f_a = Z Prior.theta0_a [m] and x_j.x_j / reg, kept as `prior_fit` and
 `norm_sq`. The statistics (H, g) start from the prior's (xx, xc) as usual, so
 after its first play an arm is the ordinary learner.
 

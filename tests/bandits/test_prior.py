@@ -273,18 +273,25 @@ def _original(name, hp, prior, contexts, table, draws):
 
 
 @pytest.mark.parametrize(
-    "name,epsilon,num_rows",
+    "name,epsilon,num_rows,options",
     [
-        ("linucb", 0.0, 40),
-        ("linucb", 0.0, 3),
-        ("egreedy", 0.0, 40),
-        ("egreedy", 0.3, 40),
-        ("egreedy", 0.3, 3),
+        ("linucb", 0.0, 40, {}),
+        ("linucb", 0.0, 3, {}),
+        ("linucb", 0.0, 40, dict(update_form="add")),
+        ("linucb", 0.0, 40, dict(update_form="deferred", deferred_slots=64)),
+        ("egreedy", 0.0, 40, {}),
+        ("egreedy", 0.3, 40, {}),
+        ("egreedy", 0.3, 3, {}),
     ],
-    ids=["linucb", "linucb-underdetermined", "greedy", "egreedy", "egreedy-under"],
-)
+    ids=[
+        "linucb", "linucb-underdetermined", "linucb-add", "linucb-deferred",
+        "greedy", "egreedy", "egreedy-underdetermined",
+    ],
+)  # fmt: skip
 @pytest.mark.parametrize("strength", [np.inf, 4.0], ids=["inf", "n4"])
-def test_published_equals_original_update_order(name, epsilon, num_rows, strength):
+def test_published_equals_original_update_order(
+    name, epsilon, num_rows, options, strength
+):
     """Closed loop on one stream: the JAX learner under a "published" prior takes
     the float64 transcription's actions, with its probabilities, and ends with the
     same theta (theta0 for arms never played) and, for played arms, A^-1."""
@@ -292,7 +299,7 @@ def test_published_equals_original_update_order(name, epsilon, num_rows, strengt
     contexts, table = _stream()
     hp = _hyper(alpha=0.5, reg=1.0, epsilon=epsilon, strength=strength)
     hp64 = bandits.Hyper(*(float(v) for v in hp))
-    bandit = bandits.make(name, K, D)
+    bandit = bandits.make(name, K, D, **options)
     state, (actions, probs, u, arm) = _closed_loop(
         bandit, hp, prior, contexts, table, jax.random.key(3)
     )
@@ -304,9 +311,8 @@ def test_published_equals_original_update_order(name, epsilon, num_rows, strengt
     np.testing.assert_allclose(bandit.theta(state), ref.theta, rtol=2e-4, atol=2e-5)
     played = ref.count > 0
     np.testing.assert_array_equal(np.asarray(state.count), ref.count)
-    np.testing.assert_allclose(
-        np.asarray(state.a_inv)[played], ref.a_inv[played], rtol=2e-4, atol=2e-5
-    )
+    a_inv = np.asarray(bandit.refresh(state, hp).a_inv)  # deferred: flushed
+    np.testing.assert_allclose(a_inv[played], ref.a_inv[played], rtol=2e-4, atol=2e-5)
     # the override mattered: before its first play an arm's score is theta0's
     first = reference.scores(name, reference.init_published(K, D, hp64, prior),
                              reference.augment(contexts[0], True), hp64)  # fmt: skip
