@@ -8,7 +8,10 @@ from collections.abc import Callable
 import numpy as np
 
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
+from mjx_bite.bandits.degreedy import DEGreedyState, make_degreedy
+from mjx_bite.bandits.dlinucb import DLinUCBState, make_dlinucb
 from mjx_bite.bandits.egreedy import EGreedyState, make_egreedy
+from mjx_bite.bandits.lints import make_lints
 from mjx_bite.bandits.linucb import LinUCBState, make_linucb
 from mjx_bite.bandits.prior import prior_from_data
 
@@ -16,6 +19,9 @@ from mjx_bite.bandits.prior import prior_from_data
 ALGORITHMS: dict[str, tuple[Callable[..., Bandit], tuple[str, ...]]] = {
     "linucb": (make_linucb, ("alpha", "reg")),
     "egreedy": (make_egreedy, ("reg", "epsilon")),
+    "dlinucb": (make_dlinucb, ("alpha", "reg", "gamma")),
+    "degreedy": (make_degreedy, ("reg", "epsilon", "gamma")),
+    "lints": (make_lints, ("alpha", "reg")),  # alpha is the posterior scale v
 }
 
 
@@ -23,11 +29,12 @@ def make(name: str, num_arms: int = 6, dim: int = 128, **options) -> Bandit:
     """Makes a registered learner.
 
     Args:
-      name: one of ALGORITHMS ("linucb", "egreedy").
+      name: one of ALGORITHMS ("linucb", "egreedy", "dlinucb", "degreedy",
+        "lints").
       num_arms: K >= 1.
       dim: raw context width d >= 1 (the bias feature is added by the learner).
       **options: static options of the factory (bias, refactor, importance_weighted,
-        update_form).
+        update_form, restore_every).
 
     Returns:
       A Bandit.
@@ -49,8 +56,10 @@ def make_for_runner(name: str, num_arms: int = 6, dim: int = 128, **options) -> 
     """``make`` for learners that `run.make_run` steps (sweeps, replay, protocol).
 
     The runner refreshes as often as the learner needs (`Bandit.max_refresh_every`),
-    so LinUCB may use its faster write-back at large d (update_form="auto", see
-    linucb.py) unless ``options`` choose one. Code that calls `update` in its own
+    so LinUCB and LinTS may use their faster write-back at large d
+    (update_form="auto", see linucb.py) unless ``options`` choose one. The
+    discounted learners (dlinucb, degreedy) have no such option and run their
+    plain form (see dlinucb.py for what that costs). Code that calls `update` in its own
     loop should use ``make``, whose learners need no refresh for correctness.
     """
     factory = ALGORITHMS[name][0] if name in ALGORITHMS else None
@@ -64,18 +73,20 @@ def uses(name: str) -> tuple[str, ...]:
     return ALGORITHMS[name][1]
 
 
-def validate_hyper(alpha=0.0, reg=1.0, epsilon=0.0) -> None:
+def validate_hyper(alpha=0.0, reg=1.0, epsilon=0.0, gamma=1.0) -> None:
     """Raises ValueError naming the first out-of-range hyperparameter.
 
     Args:
       alpha: scalar or array, must be finite and >= 0.
       reg: scalar or array, must be finite and > 0.
       epsilon: scalar or array, must lie in [0, 1].
+      gamma: scalar or array, must lie in (0, 1].
     """
     checks = (
         ("alpha", alpha, lambda v: np.isfinite(v) & (v >= 0), ">= 0"),
         ("reg", reg, lambda v: np.isfinite(v) & (v > 0), "> 0"),
         ("epsilon", epsilon, lambda v: (v >= 0) & (v <= 1), "in [0, 1]"),
+        ("gamma", gamma, lambda v: (v > 0) & (v <= 1), "in (0, 1]"),
     )
     for name, value, ok, rule in checks:
         v = np.asarray(value, np.float64)
@@ -87,15 +98,20 @@ def validate_hyper(alpha=0.0, reg=1.0, epsilon=0.0) -> None:
 __all__ = [
     "ALGORITHMS",
     "Bandit",
+    "DEGreedyState",
+    "DLinUCBState",
     "EGreedyState",
     "Hyper",
     "LinUCBState",
     "Prior",
     "augment",
     "make",
+    "make_degreedy",
+    "make_dlinucb",
     "make_egreedy",
     "make_for_runner",
     "make_linucb",
+    "make_lints",
     "prior_from_data",
     "uses",
     "validate_hyper",

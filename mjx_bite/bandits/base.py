@@ -15,12 +15,14 @@ class Hyper(NamedTuple):
     """Hyperparameters of every learner; fields may be traced arrays (swept by vmap).
 
     An algorithm ignores the fields it does not use (alpha for egreedy, epsilon for
-    linucb).
+    linucb, gamma for the undiscounted learners). LinTS reads alpha as its posterior
+    scale v (both are exploration scales, so a sweep keeps one alpha axis).
     """
 
-    alpha: ArrayLike = 0.05  # [] LinUCB confidence-width multiplier, >= 0
+    alpha: ArrayLike = 0.05  # [] LinUCB width multiplier / LinTS scale v, >= 0
     reg: ArrayLike = 1.0  # [] ridge regulariser lambda, > 0
     epsilon: ArrayLike = 0.0  # [] exploration probability of egreedy, in [0, 1]
+    gamma: ArrayLike = 1.0  # [] discount per round (dlinucb, degreedy), in (0, 1]
 
 
 class Prior(NamedTuple):
@@ -47,7 +49,9 @@ class Bandit(NamedTuple):
       update: (state, x [d], action [], loss [], prob [], hyper) -> state.
       refresh: (state, hyper) -> state. Re-derives numerically drifting quantities;
         the runner calls it every `refresh_every` rounds. It never changes the
-        learner's statistics, only how accurately they are represented.
+        learner's statistics, only how accurately they are represented, except
+        in the discounted learners (dlinucb, degreedy), whose refresh is also
+        where the discounted regulariser is replenished (bandits/discount.py).
       theta: (state) -> [K, d'] current ridge estimates (for inspection and tests).
       max_refresh_every: None, or the most rounds the learner may go between
         refreshes (a buffer that `refresh` empties); the runner's refresh

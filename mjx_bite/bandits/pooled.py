@@ -43,10 +43,13 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from mjx_bite.bandits import egreedy, ridge
+from mjx_bite.bandits import egreedy, lints, ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
 
-ALGORITHMS = ("linucb", "egreedy")
+# LinTS keeps LinUCB's statistics, so it has the same pooled form. The discounted
+# learners (dlinucb, degreedy) have none: their refresh shifts V by a multiple of
+# I, which H = Z V^-1 Z^T cannot follow without the d'-wide inverse.
+ALGORITHMS = ("linucb", "egreedy", "lints")
 
 
 class Pool(NamedTuple):
@@ -77,7 +80,7 @@ def make_pooled(
     """Makes LinUCB or epsilon-greedy in pool coordinates.
 
     Args:
-      name: "linucb" or "egreedy".
+      name: "linucb", "egreedy" or "lints".
       num_arms: K.
       dim: raw context width d (of the pool's rows).
       pool_size: m, rows of the pool (static: it sets the state's shape).
@@ -95,7 +98,7 @@ def make_pooled(
     if not (isinstance(pool_size, int) and pool_size >= 1):
         raise ValueError(f"pool_size must be a positive integer, got {pool_size!r}")
     width = dim + int(bias)
-    is_linucb = name == "linucb"
+    is_linucb = name in ("linucb", "lints")  # the same statistics, weight 1
     weighted = importance_weighted and not is_linucb
 
     def init(hp: Hyper, pool: Pool) -> PooledState:
@@ -123,6 +126,12 @@ def make_pooled(
         )
 
     def select(key: jax.Array, state: PooledState, j: jax.Array, hp: Hyper):
+        if name == "lints":  # sampled scores, as lints.py
+            mean, width_sq = pool_mean_width(state, j)
+            scale = jnp.asarray(hp.alpha, jnp.float32) * jnp.sqrt(width_sq)
+            score = mean + scale * jax.random.normal(key, (num_arms,), jnp.float32)
+            action = jnp.argmin(score).astype(jnp.int32)
+            return action, lints.argmin_probability(mean, scale, action)
         score = pool_scores(state, j, hp, is_linucb)
         if not is_linucb:
             return egreedy.explore(key, score, hp.epsilon)
@@ -167,12 +176,17 @@ def pool_scores(state: PooledState, j: jax.Array, hp: Hyper, linucb: bool) -> ja
 
     LinUCB: theta_a.x_j - alpha sqrt(x_j^T A_a^-1 x_j); epsilon-greedy: theta_a.x_j.
     """
-    rows = state.gram[:, j, :]  # [K, m] H_a[j]
-    mean = state.prior_loss[:, j] + jnp.einsum("km,km->k", rows, state.residual)
+    mean, width_sq = pool_mean_width(state, j)
     if not linucb:
         return mean
-    width_sq = jnp.maximum(rows[:, j], 0.0)
     return mean - jnp.asarray(hp.alpha, jnp.float32) * jnp.sqrt(width_sq)
+
+
+def pool_mean_width(state: PooledState, j: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """([K] theta_a.x_j, [K] x_j^T A_a^-1 x_j) at pool row j."""
+    rows = state.gram[:, j, :]  # [K, m] H_a[j]
+    mean = state.prior_loss[:, j] + jnp.einsum("km,km->k", rows, state.residual)
+    return mean, jnp.maximum(rows[:, j], 0.0)
 
 
 def pooled_form_of(

@@ -1,6 +1,7 @@
 """Every registered learner: shapes, known answers, exploration, vmap, bad input."""
 
 import functools
+import inspect
 
 import chex
 import jax
@@ -16,8 +17,8 @@ K, D = 4, 3
 NAMES = sorted(bandits.ALGORITHMS)
 
 
-def _hyper(alpha=0.5, reg=2.0, epsilon=0.2):
-    return bandits.Hyper(*(jnp.float32(v) for v in (alpha, reg, epsilon)))
+def _hyper(alpha=0.5, reg=2.0, epsilon=0.2, gamma=1.0):
+    return bandits.Hyper(*(jnp.float32(v) for v in (alpha, reg, epsilon, gamma)))
 
 
 def _history(num=12, dim=D, seed=0):
@@ -56,7 +57,7 @@ def test_shapes_and_dtypes(name, warm, jit, key):
     chex.assert_shape(state.count, (K,))
     assert state.a_inv.dtype == state.b.dtype == jnp.float32
     assert state.count.dtype == jnp.int32
-    assert state.gram is None  # refactor=False stores no Gram matrix
+    assert getattr(state, "gram", None) is None  # refactor=False stores no Gram
     chex.assert_shape(bandit.theta(state), (K, D + 1))
 
     x = jnp.asarray([0.3, -1.0, 2.0], jnp.float32)
@@ -75,18 +76,28 @@ def test_shapes_and_dtypes(name, warm, jit, key):
 @pytest.mark.parametrize("name", NAMES)
 def test_options_change_widths(name):
     hp = _hyper()
-    state = bandits.make(name, K, D, bias=False, refactor=True).init(hp)
-    chex.assert_shape(
-        (state.a_inv, state.b, state.gram), ((K, D, D), (K, D), (K, D, D))
-    )
+    factory = bandits.ALGORITHMS[name][0]
+    if "refactor" in inspect.signature(factory).parameters:
+        state = bandits.make(name, K, D, bias=False, refactor=True).init(hp)
+        chex.assert_shape(
+            (state.a_inv, state.b, state.gram), ((K, D, D), (K, D), (K, D, D))
+        )
+    else:  # the discounted learners always store W for their refresh
+        state = bandits.make(name, K, D, bias=False).init(hp)
+        chex.assert_shape(
+            (state.a_inv, state.b, state.design), ((K, D, D), (K, D), (K, D, D))
+        )
     with pytest.raises(ValueError, match="prior has shapes"):  # prior includes bias
         bandits.make(name, K, D, bias=False).init(hp, _prior())
 
 
 def test_registry():
-    assert set(NAMES) == {"linucb", "egreedy"}
+    assert set(NAMES) == {"linucb", "egreedy", "dlinucb", "degreedy", "lints"}
     assert bandits.uses("linucb") == ("alpha", "reg")
     assert bandits.uses("egreedy") == ("reg", "epsilon")
+    assert bandits.uses("dlinucb") == ("alpha", "reg", "gamma")
+    assert bandits.uses("degreedy") == ("reg", "epsilon", "gamma")
+    assert bandits.uses("lints") == ("alpha", "reg")
     for name in NAMES:
         b = bandits.make(name, 5, 7)
         assert (b.name, b.num_arms, b.dim) == (name, 5, 7)
@@ -104,7 +115,9 @@ def test_statistics_match_reference(name, warm):
     prior = _prior() if warm else None
     state = _feed(bandits.make(name, K, D), hp, history, prior)
     ref = reference.init(K, D, bandits.Hyper(*(float(v) for v in hp)), prior)
-    weighted = name == "egreedy"  # importance weighted by default; LinUCB weight 1
+    # importance weighted by default; LinUCB, LinTS and D-LinUCB weight 1 (at the
+    # default gamma = 1 the discounted learners hold the undiscounted statistics)
+    weighted = name in ("egreedy", "degreedy")
     for x, a, c, p in zip(*history, strict=True):
         z = reference.augment(x, True)
         reference.update(ref, z, int(a), float(c), 1.0 / float(p) if weighted else 1.0)
@@ -239,6 +252,7 @@ def test_vmapped_units_equal_single_learners(name, key):
         alpha=jnp.asarray([0.0, 0.5, 2.0], jnp.float32),
         reg=jnp.asarray([0.5, 1.0, 4.0], jnp.float32),
         epsilon=jnp.asarray([0.0, 0.3, 1.0], jnp.float32),
+        gamma=jnp.asarray([1.0, 0.9, 0.97], jnp.float32),
     )
     keys = jax.random.split(key, num)
     x = jnp.asarray([0.2, 1.0, -0.7], jnp.float32)
@@ -338,6 +352,10 @@ def test_linucb_rejects_bad_update_options(kwargs, match):
         (dict(epsilon=-0.01), r"epsilon must be in \[0, 1\]"),
         (dict(epsilon=1.5), r"epsilon must be in \[0, 1\]"),
         (dict(epsilon=np.array([0.1, 2.0])), r"epsilon.*\[2.0\]"),
+        (dict(gamma=0.0), r"gamma must be in \(0, 1\]"),
+        (dict(gamma=1.01), r"gamma must be in \(0, 1\]"),
+        (dict(gamma=np.nan), "gamma"),
+        (dict(gamma=np.array([0.9, -0.5])), r"gamma.*\[-0.5\]"),
     ],
 )
 def test_validate_hyper_rejects(kwargs, match):
@@ -348,6 +366,8 @@ def test_validate_hyper_rejects(kwargs, match):
 def test_validate_hyper_accepts_edges():
     bandits.validate_hyper(alpha=0.0, reg=1e-6, epsilon=0.0)
     bandits.validate_hyper(alpha=np.array([0.0, 3.0]), reg=1e4, epsilon=1.0)
+    bandits.validate_hyper(gamma=1.0)
+    bandits.validate_hyper(gamma=np.array([1e-3, 0.99]))
 
 
 @pytest.mark.parametrize(
