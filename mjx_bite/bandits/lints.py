@@ -56,11 +56,16 @@ def argmin_probability(mean: jax.Array, scale: jax.Array, arm: jax.Array) -> jax
     nodes = jnp.asarray(_NODES, jnp.float32)
     weights = jnp.asarray(_WEIGHTS, jnp.float32)
     s_arm = mean[arm] + scale[arm] * nodes  # [Q] the arm's score at each node
-    tiny = jnp.float32(1e-30)
-    # P(s_b > s) = Phi((mean_b - s) / scale_b); a fixed score is a step at s
-    z = (mean[:, None] - s_arm[None, :]) / jnp.maximum(scale, tiny)[:, None]
-    others = jnp.arange(mean.shape[0]) != arm
-    beat = jnp.where(others[:, None], ndtr(z), 1.0)  # [K, Q]
+    gap = mean[:, None] - s_arm[None, :]  # [K, Q]
+    # P(s_b > s) = Phi((mean_b - s) / scale_b); a fixed score is a step at s,
+    # and an exact tie goes to the lower index (as argmin breaks it)
+    arms = jnp.arange(mean.shape[0])
+    ahead = (arms[:, None] > arm).astype(jnp.float32)
+    fixed = jnp.where(gap > 0, 1.0, jnp.where(gap == 0, ahead, 0.0))
+    spread = scale[:, None] > 0
+    z = gap / jnp.where(spread, scale[:, None], 1.0)
+    beat = jnp.where(spread, ndtr(z), fixed)
+    beat = jnp.where((arms != arm)[:, None], beat, 1.0)  # [K, Q]
     prob = jnp.sum(weights * jnp.prod(beat, axis=0))
     return jnp.clip(prob, jnp.float32(1e-12), 1.0).astype(jnp.float32)
 
@@ -93,18 +98,35 @@ def make_lints(
     def select(
         key: jax.Array, state: linucb.LinUCBState, x: jax.Array, hp: Hyper
     ) -> tuple[jax.Array, jax.Array]:
-        x = augment(x, bias)
-        u = jnp.einsum("kij,j->ki", state.a_inv, x)  # [K, d'] A_a^-1 x
-        if is_deferred:
-            u = deferred.corrected_products(u, state.pending, x, num_arms)
-        mean = jnp.einsum("kj,kj->k", state.b, u)
-        var = jnp.maximum(jnp.einsum("kj,j->k", u, x), 0.0)  # x^T A_a^-1 x
-        scale = jnp.asarray(hp.alpha, jnp.float32) * jnp.sqrt(var)
-        score = mean + scale * jax.random.normal(key, (num_arms,), jnp.float32)
+        score, mean, scale = _scores(key, state, x, hp, num_arms, bias, is_deferred)
         action = jnp.argmin(score).astype(jnp.int32)
         return action, argmin_probability(mean, scale, action)
 
     return base._replace(name="lints", select=select)
+
+
+def _scores(key, state, x, hp, num_arms, bias, is_deferred):
+    x = augment(x, bias)
+    u = jnp.einsum("kij,j->ki", state.a_inv, x)  # [K, d'] A_a^-1 x
+    if is_deferred:  # the inverses lag; the buffer holds the difference
+        u = deferred.corrected_products(u, state.pending, x, num_arms)
+    mean = jnp.einsum("kj,kj->k", state.b, u)
+    var = jnp.maximum(jnp.einsum("kj,j->k", u, x), 0.0)  # x^T A_a^-1 x
+    scale = jnp.asarray(hp.alpha, jnp.float32) * jnp.sqrt(var)
+    noise = jax.random.normal(key, (num_arms,), jnp.float32)
+    return mean + scale * noise, mean, scale
+
+
+def sample_scores(
+    key: jax.Array, bandit: Bandit, state: linucb.LinUCBState, x: jax.Array, hp: Hyper
+) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """The scores `select` draws with `key`: (s [K], mean [K], sd [K]) float32.
+
+    s_a = theta_a.x + sd_a z_a with sd_a = v sqrt(x^T A_a^-1 x), z ~ N(0, I_K).
+    """
+    opts = dict(bandit.options)
+    deferred_form = opts["update_form"] == "deferred"
+    return _scores(key, state, x, hp, bandit.num_arms, opts["bias"], deferred_form)
 
 
 def sample_theta(
