@@ -107,7 +107,7 @@ def validate_sweep(cfg: ConfigDict) -> None:
             f"env.name: unknown {env_name!r}; known: {sorted(ENV_BUILDERS)}"
         )
     hp = cfg.base.hparams
-    bandits.validate_hyper(hp.alpha, hp.reg, hp.epsilon)
+    bandits.validate_hyper(hp.alpha, hp.reg, hp.epsilon, hp.get("gamma", 1.0))
     for name in cfg.algorithms:  # static options (e.g. update_form): no tracing
         for d in dims:
             bandits.make_for_runner(
@@ -148,7 +148,10 @@ def execute_sweep(
     horizon = int(base.horizon)
     checkpoints = log_checkpoints(horizon, int(cfg.num_checkpoints))
     hyper_default = bandits.Hyper(
-        float(base.hparams.alpha), float(base.hparams.reg), float(base.hparams.epsilon)
+        float(base.hparams.alpha),
+        float(base.hparams.reg),
+        float(base.hparams.epsilon),
+        float(base.hparams.get("gamma", 1.0)),
     )
     dims = tuple(cfg.axes.get("dim", (base.dim,)))
     num_arms = int(base.num_arms)
@@ -231,7 +234,7 @@ def _write_outputs(out, cfg, summary, checkpoints, means, cis) -> None:
         label=np.asarray(labels, dtype=np.str_),
         **{
             col: summary[col].to_numpy()
-            for col in ("algorithm", "alpha", "reg", "epsilon", "dim")
+            for col in ("algorithm", "alpha", "reg", "epsilon", "gamma", "dim")
         },
     )
     shown = _best_rows(summary, int(cfg.plot_top))

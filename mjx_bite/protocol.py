@@ -42,16 +42,17 @@ ACTION_LABELS = ("VS0", "VS90", "TV0", "TV90", "TA0", "TA90")
 SUMMARY_COLUMNS = (
     "algorithm", "alpha", "reg", "epsilon", "dim", "num_seeds", "first_ta_median",
     "seeds_ta_last5_ge80", "carrot_optimal_rate", "ripe_final_optimal_rate",
-    "first_ta_mean", "ta_adopted_median", "seeds_ta_adopted",
+    "first_ta_mean", "ta_adopted_median", "seeds_ta_adopted", "gamma",
 )  # fmt: skip
 
 
 class Learner(NamedTuple):
     """One learner setting of the protocol (reg is shared by all)."""
 
-    algorithm: str  # "linucb" or "egreedy"
-    alpha: float = 0.0  # LinUCB width (ignored by egreedy)
+    algorithm: str  # a name in bandits.ALGORITHMS ("linucb", "egreedy", ...)
+    alpha: float = 0.0  # LinUCB width / LinTS scale v (ignored by egreedy)
     epsilon: float = 0.0  # exploration of egreedy (ignored by linucb)
+    gamma: float = 1.0  # discount of dlinucb / degreedy (ignored by the others)
 
 
 LEARNERS = (
@@ -256,7 +257,7 @@ def run_protocol(
                 f"unknown algorithm {lr.algorithm!r}; "
                 f"choose from {sorted(bandits.ALGORITHMS)}"
             )
-        bandits.validate_hyper(lr.alpha, reg, lr.epsilon)
+        bandits.validate_hyper(lr.alpha, reg, lr.epsilon, lr.gamma)
     if int(num_seeds) < 1:
         raise ValueError(f"num_seeds must be >= 1, got {num_seeds}")
     env = make_table_env(dim, int(params.success.shape[1]))
@@ -264,9 +265,9 @@ def run_protocol(
     for name in dict.fromkeys(lr.algorithm for lr in learners):
         idx = [g for g, lr in enumerate(learners) if lr.algorithm == name]
         bandit = bandits.make_for_runner(name, env.num_arms, dim)
-        settings = np.asarray(
-            [(learners[g].alpha, reg, learners[g].epsilon) for g in idx], np.float32
-        )  # [G_a, 3]
+        rows = [(learners[g].alpha, reg, learners[g].epsilon, learners[g].gamma)
+                for g in idx]  # fmt: skip
+        settings = np.asarray(rows, np.float32)  # [G_a, 4] in Hyper's field order
         hyper = Hyper(*jnp.asarray(np.repeat(settings, num_seeds, axis=0).T))
         seeds = np.tile(np.arange(num_seeds, dtype=np.uint32), len(idx))
         grid = Grid(hyper, seeds, np.zeros(seeds.size, np.int32), ())
@@ -363,6 +364,7 @@ def summary_rows(
             alpha=lr.alpha if "alpha" in used else None,
             reg=float(reg),
             epsilon=lr.epsilon if "epsilon" in used else None,
+            gamma=lr.gamma if "gamma" in used else None,
             dim=int(dim),
             num_seeds=int(record.actions.shape[1]),
         )
@@ -373,9 +375,15 @@ def summary_rows(
 
 def learner_label(lr: Learner) -> str:
     """Short legend label, e.g. 'linucb alpha=0.05' or 'egreedy eps=0.1'."""
-    if lr.algorithm == "linucb":
-        return f"linucb alpha={lr.alpha:g}"
-    return f"egreedy eps={lr.epsilon:g}"
+    used = bandits.uses(lr.algorithm)
+    parts = [lr.algorithm]
+    if "alpha" in used:
+        parts.append(f"{'v' if lr.algorithm == 'lints' else 'alpha'}={lr.alpha:g}")
+    if "epsilon" in used:
+        parts.append(f"eps={lr.epsilon:g}")
+    if "gamma" in used:
+        parts.append(f"gamma={lr.gamma:g}")
+    return " ".join(parts)
 
 
 def plot_action_counts(

@@ -66,6 +66,7 @@ def replay(
     alpha=0.05,
     reg=1.0,
     epsilon=0.0,
+    gamma=1.0,
     seed=0,
     prior: Prior | None = None,
     shuffle: bool = False,
@@ -73,15 +74,16 @@ def replay(
 ) -> ReplayResult:
     """Runs learners over a full-information stream of contexts and loss vectors.
 
-    Array arguments (alpha, reg, epsilon, seed) broadcast together to one [L] axis
-    (zipped, not a Cartesian product) and run as L learners in one vmapped, jitted
-    call.
+    Array arguments (alpha, reg, epsilon, gamma, seed) broadcast together to one
+    [L] axis (zipped, not a Cartesian product) and run as L learners in one
+    vmapped, jitted call.
 
     Args:
       algorithm: a name in bandits.ALGORITHMS.
       contexts: [T, d] raw contexts.
       losses: [T, K] loss of every arm in each row (any reals; lower is better).
-      alpha, reg, epsilon: hyperparameters, scalars or arrays.
+      alpha, reg, epsilon, gamma: hyperparameters, scalars or arrays (gamma is the
+        discount of dlinucb / degreedy; lints reads alpha as its scale v).
       seed: int or int array; learner randomness (and the permutation if shuffle).
       prior: optional warm start (bandits.prior_from_data).
       shuffle: permute the rows per seed instead of the given order.
@@ -107,19 +109,24 @@ def replay(
         )
     if not (np.all(np.isfinite(contexts)) and np.all(np.isfinite(losses))):
         raise ValueError("contexts and losses must be finite")
-    bandits.validate_hyper(alpha, reg, epsilon)
+    if algorithm not in bandits.ALGORITHMS:
+        raise ValueError(
+            f"unknown algorithm {algorithm!r}; choose from {sorted(bandits.ALGORITHMS)}"
+        )
+    bandits.validate_hyper(alpha, reg, epsilon, gamma)
     seed_arr = np.asarray(seed)
     if not np.issubdtype(seed_arr.dtype, np.integer):
         raise ValueError(f"seed must be an integer or integer array, got {seed!r}")
-    batched = any(np.ndim(v) > 0 for v in (alpha, reg, epsilon, seed))
-    shape = np.broadcast_shapes(*(np.shape(v) for v in (alpha, reg, epsilon, seed)))
+    swept = (alpha, reg, epsilon, gamma)  # in Hyper's field order
+    batched = any(np.ndim(v) > 0 for v in (*swept, seed))
+    shape = np.broadcast_shapes(*(np.shape(v) for v in (*swept, seed)))
     if len(shape) > 1:
         raise ValueError(f"array arguments must be 1-D and broadcastable, got {shape}")
     num = int(np.prod(shape)) if shape else 1
     hyper = Hyper(
         *(
             jnp.asarray(np.broadcast_to(np.asarray(v, np.float32), (num,)))
-            for v in (alpha, reg, epsilon)
+            for v in swept
         )
     )
     seeds = np.broadcast_to(seed_arr.astype(np.uint32), (num,))

@@ -27,7 +27,7 @@ from mjx_bite.io import atomic_save_npz, content_hash, load_npz
 from mjx_bite.run import Env, Metrics, make_run
 from mjx_bite.sharding import BatchMesh
 
-HYPER_FIELDS = Hyper._fields  # ("alpha", "reg", "epsilon")
+HYPER_FIELDS = Hyper._fields  # ("alpha", "reg", "epsilon", "gamma")
 
 
 class Grid(NamedTuple):
@@ -47,8 +47,9 @@ def build_grid(
 ) -> Grid:
     """Cartesian product of the axes the algorithm uses, times seeds.
 
-    Axes an algorithm ignores (alpha for egreedy, epsilon for linucb) are dropped
-    for it rather than replicated, and reported as None.
+    Axes an algorithm ignores (alpha for egreedy, epsilon for linucb, gamma for
+    the undiscounted learners) are dropped for it rather than replicated, and
+    reported as None.
 
     Args:
       algorithm: a name in bandits.ALGORITHMS.

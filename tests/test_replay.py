@@ -1,11 +1,13 @@
 """replay(): full-information streams, scalar vs array arguments, bad input."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from mjx_bite import bandits, replay
-from mjx_bite.bandits import reference
+from mjx_bite import run as runner
+from mjx_bite.bandits import reference, reference_drift
 
 T, D, K = 60, 3, 4
 NAMES = sorted(bandits.ALGORITHMS)
@@ -91,16 +93,39 @@ def test_prior_and_reference_agreement(name):
     prior = bandits.prior_from_data(
         logged_x, arms, (arms != 2).astype(np.float32), num_arms=K
     )
-    hp = dict(alpha=0.1, reg=1.0, epsilon=0.0)
+    hp = dict(alpha=0.1, reg=1.0, epsilon=0.0, gamma=0.9 if name[0] == "d" else 1.0)
     cold = replay(name, contexts, losses, **hp)
     warm = replay(name, contexts, losses, prior=prior, **hp)
-    assert cold.actions[0] == 0 and warm.actions[0] == 2
+    assert warm.actions[0] == 2
+    assert cold.actions[0] == 0 or name == "lints"  # lints draws its first pick
     for res, pri in ((cold, None), (warm, prior)):
         forced = (res.actions, res.losses, np.ones(T))  # eps = 0: prob 1
-        ref = reference.run(
-            name, contexts, bandits.Hyper(**hp), forced=forced, num_arms=K, prior=pri
-        )
+        if name in reference_drift.LEARNERS:
+            key_agent = runner.split_run_key(jax.random.key(0))[2]  # seed 0
+            noise = [jax.random.normal(jax.random.fold_in(key_agent, t), (K,))
+                     for t in range(T)]  # fmt: skip
+            ref = reference_drift.run(
+                name, contexts, bandits.Hyper(**hp), forced=forced, num_arms=K,
+                prior=pri, noise=np.asarray(noise),
+            )  # fmt: skip
+        else:
+            ref = reference.run(
+                name, contexts, bandits.Hyper(**hp), forced=forced, num_arms=K,
+                prior=pri,
+            )  # fmt: skip
         assert np.mean(ref.actions == res.actions) >= 0.999
+
+
+def test_gamma_is_zipped_and_one_is_the_plain_learner():
+    """gamma broadcasts with the other arrays; at gamma = 1 dlinucb / degreedy
+    replay the actions of linucb / egreedy, and gamma < 1 changes them."""
+    contexts, losses = _stream(5)
+    for name, plain, eps in (("dlinucb", "linucb", 0.0), ("degreedy", "egreedy", 0.3)):
+        batch = replay(name, contexts, losses, alpha=0.2, epsilon=eps,
+                       gamma=np.array([1.0, 0.7]), seed=1)  # fmt: skip
+        base = replay(plain, contexts, losses, alpha=0.2, epsilon=eps, seed=1)
+        np.testing.assert_array_equal(batch.actions[0], base.actions)
+        assert np.any(batch.actions[1] != base.actions)
 
 
 def test_real_valued_losses():
@@ -138,6 +163,8 @@ def test_rejects_bad_streams(contexts, losses, match):
         (dict(reg=-2.0), "reg"),
         (dict(epsilon=1.01), "epsilon"),
         (dict(epsilon=-0.5), "epsilon"),
+        (dict(gamma=0.0), r"gamma must be in \(0, 1\]"),
+        (dict(gamma=np.array([0.9, 1.5])), "gamma"),
         (dict(seed=0.5), "seed"),
         (dict(alpha=np.ones((2, 2))), "1-D"),
         (dict(alpha=np.ones(2), seed=np.arange(3)), "broadcast"),

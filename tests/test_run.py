@@ -26,7 +26,7 @@ def _jitted(name, vmapped=False, refresh_every=64, refactor=False):
     """jit(run) or jit(vmap(run)) over T rounds with record=True, shared by tests
     (each distinct program costs seconds of XLA compile on this CPU)."""
     env, _ = _env()
-    bandit = bandits.make(name, K, D, refactor=refactor)
+    bandit = bandits.make(name, K, D, **({"refactor": True} if refactor else {}))
     run = runner.make_run(bandit, env, T, record=True, refresh_every=refresh_every)
     return jax.jit(jax.vmap(run, in_axes=(None, 0, 0)) if vmapped else run)
 
@@ -36,6 +36,7 @@ def _hyper(num):
         alpha=jnp.linspace(0.0, 1.0, num, dtype=jnp.float32),
         reg=jnp.linspace(0.5, 2.0, num, dtype=jnp.float32),
         epsilon=jnp.linspace(0.0, 0.5, num, dtype=jnp.float32),
+        gamma=jnp.linspace(0.9, 1.0, num, dtype=jnp.float32),
     )
 
 
@@ -121,7 +122,7 @@ def test_refresh_schedule_and_refactor():
     chex.assert_trees_all_equal(
         _jitted("linucb", refresh_every=7)(params, hp, key), every_64
     )
-    for name in NAMES:
+    for name in ("linucb", "egreedy", "lints"):  # those with a refactor option
         plain = _jitted(name)(params, hp, key)
         refac = _jitted(name, refactor=True)(params, hp, key)
         assert np.mean(plain.actions == refac.actions) >= 0.99
@@ -132,7 +133,11 @@ SETTINGS = [
     ("linucb", 0.1, 0.0, 0.25),
     ("egreedy", 0.0, 0.0, 0.25),
     ("egreedy", 0.0, 0.05, 0.5),
+    ("dlinucb", 0.1, 0.0, 0.25),
+    ("degreedy", 0.0, 0.0, 0.25),
+    ("lints", 0.1, 0.0, 0.25),
 ]
+GAMMA = {"dlinucb": 0.999, "degreedy": 0.999}  # a stationary bandit: mild discount
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -150,6 +155,7 @@ def test_regret_far_below_uniform(name):
         alpha=jnp.repeat(jnp.asarray([s[1] for s in rows], jnp.float32), seeds),
         reg=jnp.ones((len(rows) * seeds,), jnp.float32),
         epsilon=jnp.repeat(jnp.asarray([s[2] for s in rows], jnp.float32), seeds),
+        gamma=jnp.full((len(rows) * seeds,), GAMMA.get(name, 1.0), jnp.float32),
     )
     run = runner.make_run(
         bandits.make(name, K, 8), env, horizon, checkpoints=checkpoints

@@ -44,11 +44,13 @@ def test_grid_is_cartesian_and_drops_unused_axes():
         (dict(alpha=(-0.1,)), "alpha"),
         (dict(reg=(0.0,)), "reg"),
         (dict(epsilon=(1.5,)), "epsilon"),
-        (dict(gamma=(1.0,)), "unknown hyperparameter"),
+        (dict(beta=(1.0,)), "unknown hyperparameter"),
+        (dict(gamma=(0.9, 1.5)), r"gamma must be in \(0, 1\]"),
     ],
 )
 def test_grid_rejects_bad_values(axes, message):
     algorithm = "egreedy" if "epsilon" in axes else "linucb"
+    algorithm = "dlinucb" if "gamma" in axes else algorithm
     with pytest.raises(ValueError, match=message):
         build_grid(algorithm, axes, num_seeds=2)
 

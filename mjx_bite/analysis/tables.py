@@ -23,12 +23,14 @@ SUMMARY_COLUMNS = [
     "cum_loss_mean",
     "regret_linear_mean",
     "regret_linear_ci95",
+    "gamma",  # discount of dlinucb / degreedy (blank for the other learners)
 ]
 
 
 # The columns a terminal or report shows of a summary table: the DESIGN schema's
-# first ten, less the horizon (one value per table).
+# first ten, less the horizon (one value per table), with gamma after epsilon.
 SHORT_COLUMNS = [c for c in SUMMARY_COLUMNS[:10] if c != "horizon"]
+SHORT_COLUMNS.insert(SHORT_COLUMNS.index("epsilon") + 1, "gamma")
 
 
 def ci95(values: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -54,7 +56,7 @@ def summarize_points(
       algorithm: learner name (or "uniform"/"oracle").
       dim: feature width d.
       horizon: T.
-      points: per grid point, {alpha, reg, epsilon} with None for unused.
+      points: per grid point, {alpha, reg, epsilon, gamma} with None for unused.
       point: [L] grid-point index of each learner.
       metrics: Metrics with a leading [L] axis (numpy).
 
@@ -75,6 +77,9 @@ def summarize_points(
                     k: (np.nan if values.get(k) is None else float(values[k]))
                     for k in ("alpha", "reg", "epsilon")
                 },
+                "gamma": np.nan
+                if values.get("gamma") is None
+                else float(values["gamma"]),
                 "dim": int(dim),
                 "num_seeds": int(sel.sum()),
                 "horizon": int(horizon),
@@ -116,7 +121,8 @@ def to_markdown(df: pd.DataFrame, floatfmt: str = "{:.4g}") -> str:
 def row_label(row: pd.Series) -> str:
     """Short legend label of a summary row."""
     parts = [f"{row['algorithm']} d={row['dim']}"]
-    for name, short in (("alpha", "a"), ("reg", "lam"), ("epsilon", "eps")):
-        if not pd.isna(row[name]):
+    names = (("alpha", "a"), ("reg", "lam"), ("epsilon", "eps"), ("gamma", "g"))
+    for name, short in names:
+        if name in row and not pd.isna(row[name]):
             parts.append(f"{short}={row[name]:g}")
     return " ".join(parts)

@@ -29,7 +29,12 @@ def typed(config) -> dict:
     """ConfigDict -> typed protocol settings; raises ValueError before compute."""
     phases = protocol.check_phases([(str(f), int(n)) for f, n in config.phases])
     learners = tuple(
-        protocol.Learner(str(lr.algorithm), float(lr.alpha), float(lr.epsilon))
+        protocol.Learner(
+            str(lr.algorithm),
+            float(lr.alpha),
+            float(lr.epsilon),
+            float(lr.get("gamma", 1.0)),  # dlinucb / degreedy only
+        )
         for lr in config.learners
     )
     if not learners:
