@@ -10,15 +10,26 @@ PUBLISHED_AXES = dict(
 )
 
 
+VARIANTS = ("linucb", "egreedy", "dlinucb", "degreedy", "lints")
+
+
 def get_config(variant: str = "linucb") -> config_dict.ConfigDict:
-    """Variants: linucb | egreedy (the algorithm; both share every field)."""
+    """Variants: linucb | egreedy | dlinucb | degreedy | lints (the algorithm; all
+    share every field; gamma is read by dlinucb / degreedy, and lints reads alpha
+    as its posterior scale v)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; choose from {VARIANTS}")
     cfg = config_dict.ConfigDict()
     cfg.algorithm = variant
     cfg.num_arms = 6
     cfg.dim = 32  # raw feature width d (the learner adds the bias feature)
     cfg.horizon = 1000
     # Published tuning: alpha 0.05, epsilon 0 (greedy), lambda 1000 in the final study.
-    cfg.hparams = config_dict.ConfigDict(dict(alpha=0.05, reg=1.0, epsilon=0.0))
+    # gamma: discount per round of dlinucb / degreedy, in (0, 1]; 1 = no discount.
+    gamma = 0.98 if variant in ("dlinucb", "degreedy") else 1.0
+    cfg.hparams = config_dict.ConfigDict(
+        dict(alpha=0.05, reg=1.0, epsilon=0.0, gamma=gamma)
+    )
     # update_form (LinUCB only): "auto" | "set" | "add" | "deferred" (README, Numerics)
     cfg.options = config_dict.ConfigDict(
         dict(

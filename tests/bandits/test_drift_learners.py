@@ -330,3 +330,29 @@ def test_discounted_learners_cap_the_refresh_interval():
         )
     lints_wide = bandits.make_for_runner("lints", K, 512)
     assert dict(lints_wide.options)["update_form"] == "deferred"
+
+
+def test_sweep_with_a_gamma_axis(tmp_path):
+    """sweeps/drift_gamma.py, shrunk: gamma is a grid axis of the discounted
+    learners only; summary.csv leaves it blank for the others."""
+    import pandas as pd
+
+    from mjx_bite import api
+
+    cfg = api.load_config(str(api.REPO_ROOT / "sweeps" / "drift_gamma.py"))
+    cfg.base.horizon = 40
+    cfg.num_seeds = 2
+    cfg.axes.alpha = (0.1,)
+    cfg.axes.gamma = (0.9, 1.0)
+    cfg.axes.dim = (3,)
+    summary = api.execute_sweep(cfg, out_dir=tmp_path, progress=False)
+    written = pd.read_csv(tmp_path / "summary.csv")
+    for df in (summary, written):
+        rows = {a: df[df.algorithm == a] for a in cfg.algorithms}
+        assert sorted(rows["dlinucb"].gamma) == [0.9, 1.0]
+        assert sorted(rows["degreedy"].gamma) == [0.9, 1.0]
+        assert rows["linucb"].gamma.isna().all() and len(rows["linucb"]) == 1
+        assert rows["lints"].gamma.isna().all() and rows["lints"].alpha.eq(0.1).all()
+    with pytest.raises(ValueError, match="gamma"):
+        cfg.axes.gamma = (0.0,)
+        api.validate_sweep(cfg)
