@@ -107,13 +107,17 @@ def learner_keys(seed: jax.Array, base_seed: int) -> jax.Array:
 def state_bytes(bandit: Bandit, refactor: bool = False) -> int:
     """Bytes of one learner's state (float32): K (d'^2 (1 + refactor) + 2 d').
 
+    dlinucb holds two more [d', d'] matrices per arm, degreedy one.
+
     A pooled learner (bandits/pooled.py) holds K (m^2 + 2 m) for its m pool rows.
     """
     if bandit.takes_index:
         rows = int(dict(bandit.options)["pool_size"])
         return 4 * bandit.num_arms * (rows * rows + 2 * rows)
     width = bandit.dim + 1
-    return 4 * bandit.num_arms * (width * width * (1 + int(refactor)) + 2 * width)
+    # the discounted learners also store W (and dlinucb W~) for their refresh
+    matrices = 1 + int(refactor) + {"dlinucb": 2, "degreedy": 1}.get(bandit.name, 0)
+    return 4 * bandit.num_arms * (width * width * matrices + 2 * width)
 
 
 POOL_FORMS = ("auto", "dense", "pooled")

@@ -30,13 +30,14 @@ import numpy as np  # noqa: E402
 
 from mjx_bite import bandits, sweep  # noqa: E402
 from mjx_bite import run as runner  # noqa: E402
-from mjx_bite.bandits import linucb, pooled, reference  # noqa: E402
+from mjx_bite.bandits import linucb, pooled, reference, reference_drift  # noqa: E402
 from mjx_bite.synthetic import make_synthetic  # noqa: E402
 
 K = 6
-HYPER = dict(alpha=0.05, reg=1.0, epsilon=0.1)
+HYPER = dict(alpha=0.05, reg=1.0, epsilon=0.1, gamma=0.98)
 CPU_TARGETS = {32: 3.0, 128: 1.0}  # d -> speedup over NumPy at L = 1024
 GPU_TARGETS = {2048: 18_000, 512: 280_000}  # d -> LinUCB learner-steps/s, one H100
+RATIO_TARGETS = {"dlinucb": 0.5, "lints": 0.5}  # x LinUCB's rate, same d and L
 
 
 def parse(argv: list[str]) -> argparse.Namespace:
@@ -49,10 +50,11 @@ def parse(argv: list[str]) -> argparse.Namespace:
         default=[1, 64, 1024] if cpu else [1, 64, 256, 1024, 4096, 16384, 65536],
     )  # fmt: skip
     p.add_argument(
-        "--algorithms", default="linucb,egreedy",
-        help="names (as sweeps make them), linucb:FORM to time one of "
-        "linucb.UPDATE_FORMS (e.g. linucb:set,linucb:deferred for a same-run A/B), "
-        "or NAME:pooled for the learner in pool coordinates (bandits/pooled.py)",
+        "--algorithms", default="linucb,egreedy,dlinucb,degreedy,lints",
+        help="names (as sweeps make them), linucb:FORM or lints:FORM to time one "
+        "of linucb.UPDATE_FORMS (e.g. linucb:set,linucb:deferred for a same-run "
+        "A/B), or NAME:pooled for the learner in pool coordinates "
+        "(bandits/pooled.py)",
     )  # fmt: skip
     p.add_argument(
         "--pool", type=int, default=1024,
@@ -78,11 +80,12 @@ def parse(argv: list[str]) -> argparse.Namespace:
         if base not in bandits.ALGORITHMS or (
             form
             and form != "pooled"
-            and (base != "linucb" or form not in linucb.UPDATE_FORMS)
+            and (base not in ("linucb", "lints") or form not in linucb.UPDATE_FORMS)
         ):
             p.error(
                 f"--algorithms: {name!r} is not one of {sorted(bandits.ALGORITHMS)}, "
-                f"NAME:pooled, or linucb:FORM with FORM in {linucb.UPDATE_FORMS}"
+                f"NAME:pooled, or linucb:FORM / lints:FORM with FORM in "
+                f"{linucb.UPDATE_FORMS}"
             )
     if min(args.dims + args.learners + [args.steps, args.pool]) < 1:
         p.error("dims, learners, steps and pool must be positive")
@@ -174,8 +177,14 @@ def bench_reference(name: str, dim: int, seconds: float) -> float:
         draws = dict(
             explore_u=rng.uniform(size=rows), explore_arm=rng.integers(0, K, rows)
         )
+        hp = bandits.Hyper(**HYPER)
         start = time.perf_counter()
-        reference.run(name, contexts, bandits.Hyper(**HYPER), loss_table=table, **draws)
+        if name in reference_drift.LEARNERS:  # direct solves, as they are written
+            noise = rng.normal(size=(rows, K))
+            reference_drift.run(name, contexts, hp, num_arms=K, loss_table=table,
+                                noise=noise, **draws)  # fmt: skip
+        else:
+            reference.run(name, contexts, hp, loss_table=table, **draws)
         return time.perf_counter() - start
 
     rows = int(np.clip(seconds / 3 / (one(4) / 4), 4, 20_000))
@@ -200,6 +209,15 @@ def targets(results: dict, cpu: bool) -> list[str]:
         else:
             continue
         out[-1] = out[-1].replace("- ", f"- {'PASS' if ok else 'MISS'}: ", 1)
+    for (name, dim, num), (rate, _) in sorted(results.items()):
+        goal = RATIO_TARGETS.get(name)
+        base = results.get(("linucb", dim, num))
+        if cpu and goal and base and dim in CPU_TARGETS:
+            ok = rate >= goal * base[0]
+            out.append(
+                f"- {'PASS' if ok else 'MISS'}: {name} L={num} d={dim}: "
+                f"{rate / base[0]:.2f}x LinUCB (>= {goal:g}x, same run)"
+            )
     return ["Targets:", *out] if out else []
 
 

@@ -100,7 +100,8 @@ def make_dlinucb(
         u = jnp.einsum("kij,j->ki", state.a_inv, x)  # [K, d'] W_a^-1 x
         mean = jnp.einsum("kj,kj->k", state.b, u)
         plain = jnp.einsum("kj,j->k", u, x)  # x^T V^-1 x: the width at gamma = 1
-        two = jnp.einsum("ki,kij,kj->k", u, state.design_sq, u)
+        # u_a . W~_a u_a as two contractions (one pass over W~, then [K, d'])
+        two = jnp.einsum("ki,ki->k", u, jnp.einsum("kij,kj->ki", state.design_sq, u))
         gamma = jnp.asarray(hp.gamma, jnp.float32)
         width_sq = jnp.maximum(jnp.where(gamma < 1.0, two, plain), 0.0)
         score = mean - jnp.asarray(hp.alpha, jnp.float32) * jnp.sqrt(width_sq)
