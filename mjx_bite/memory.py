@@ -107,16 +107,23 @@ def state_bytes(bandit: Bandit, refactor: bool = False) -> int:
     """Bytes of one learner's state (float32): K (d'^2 (1 + refactor) + 2 d').
 
     A pooled learner (bandits/pooled.py) holds K (m^2 + 2 m) for its m pool rows;
-    LinUCB's deferred form adds its buffer of M corrections, M (d' + 2).
+    LinUCB's deferred form adds its buffer of M corrections, M (d' + 2); the
+    discounted learners hold more matrices per arm (EXTRA_MATRICES).
     """
     if bandit.takes_index:
         rows = int(dict(bandit.options)["pool_size"])
         return 4 * bandit.num_arms * (rows * rows + 2 * rows)
     width = bandit.dim + 1
     slots = int(dict(bandit.options).get("deferred_slots", 0))
-    return 4 * bandit.num_arms * (
-        width * width * (1 + int(refactor)) + 2 * width
-    ) + 4 * slots * (width + 2)
+    matrices = 1 + int(refactor) + EXTRA_MATRICES.get(bandit.name, 0)
+    return 4 * bandit.num_arms * (width * width * matrices + 2 * width) + 4 * slots * (
+        width + 2
+    )
+
+
+# [d', d'] matrices per arm beyond LinUCB's one: the discounted learners also
+# store W (and dlinucb W~) for the refresh that restores the regulariser
+EXTRA_MATRICES = {"dlinucb": 2, "degreedy": 1}
 
 
 # On a CPU, chunks beyond a few hundred learners leave the caches and have been

@@ -53,7 +53,8 @@ def with_flush(flush, fn):
 def memory_row(dim: int, num: int, steps: int, flush) -> list[float]:
     bandit = bandits.make_for_runner("linucb", K, dim, update_form="deferred")
     state = memory.state_bytes(bandit) * num
-    hyper = bandits.Hyper(*(jax.ShapeDtypeStruct((num,), jnp.float32),) * 3)
+    fields = len(bandits.Hyper._fields)
+    hyper = bandits.Hyper(*(jax.ShapeDtypeStruct((num,), jnp.float32),) * fields)
     states = jax.eval_shape(jax.vmap(lambda hp: bandit.init(hp)), hyper)
     refresh = jax.jit(jax.vmap(bandit.refresh), donate_argnums=0)
     refresh = with_flush(flush, lambda: refresh.lower(states, hyper).compile())
@@ -73,7 +74,7 @@ def steps_per_second(form: str, dim: int, num: int, steps: int, flush) -> float:
     bandit = bandits.make_for_runner("linucb", K, dim, update_form=form)
     env, params = make_synthetic(jax.random.key(0), dim, K, pool_size=256)
     run = runner.make_run(bandit, env, steps, checkpoints=(steps,))
-    hyper = bandits.Hyper(*(jnp.full((num,), v, jnp.float32) for v in (0.05, 1, 0)))
+    hyper = bandits.broadcast_hyper(bandits.Hyper(alpha=0.05, reg=1.0), num)
     keys = jax.random.split(jax.random.key(1), num)
     fn = jax.jit(jax.vmap(run, in_axes=(None, 0, 0)))
     fn = with_flush(flush, lambda: fn.lower(params, hyper, keys).compile())

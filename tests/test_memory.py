@@ -58,8 +58,11 @@ def chunk_peak():
             def shapes(dtype):
                 return jax.ShapeDtypeStruct((size,), dtype)
 
-            hyper = bandits.Hyper(*[shapes(jnp.float32)] * 3)
-            distinct = bandits.Hyper(*[jax.ShapeDtypeStruct((1,), jnp.float32)] * 3)
+            fields = len(bandits.Hyper._fields)
+            hyper = bandits.Hyper(*[shapes(jnp.float32)] * fields)
+            distinct = bandits.Hyper(
+                *[jax.ShapeDtypeStruct((1,), jnp.float32)] * fields
+            )
             lowered = run_chunk.lower(
                 params, hyper, shapes(jnp.uint32), None, distinct, shapes(jnp.int32)
             )

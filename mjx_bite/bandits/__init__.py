@@ -8,7 +8,10 @@ from collections.abc import Callable
 import numpy as np
 
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment, broadcast_hyper
+from mjx_bite.bandits.degreedy import DEGreedyState, make_degreedy
+from mjx_bite.bandits.dlinucb import DLinUCBState, make_dlinucb
 from mjx_bite.bandits.egreedy import EGreedyState, make_egreedy
+from mjx_bite.bandits.lints import make_lints
 from mjx_bite.bandits.linucb import LinUCBState, make_linucb
 from mjx_bite.bandits.prior import FORMS as PRIOR_FORMS
 from mjx_bite.bandits.prior import prior_from_data, scaled_prior
@@ -18,6 +21,10 @@ from mjx_bite.bandits.prior import prior_from_data, scaled_prior
 ALGORITHMS: dict[str, tuple[Callable[..., Bandit], tuple[str, ...]]] = {
     "linucb": (make_linucb, ("alpha", "reg", "strength")),
     "egreedy": (make_egreedy, ("reg", "epsilon", "strength")),
+    "dlinucb": (make_dlinucb, ("alpha", "reg", "gamma", "strength")),
+    "degreedy": (make_degreedy, ("reg", "epsilon", "gamma", "strength")),
+    # alpha is the posterior scale v
+    "lints": (make_lints, ("alpha", "reg", "strength")),
 }
 
 
@@ -25,11 +32,12 @@ def make(name: str, num_arms: int = 6, dim: int = 128, **options) -> Bandit:
     """Makes a registered learner.
 
     Args:
-      name: one of ALGORITHMS ("linucb", "egreedy").
+      name: one of ALGORITHMS ("linucb", "egreedy", "dlinucb", "degreedy",
+        "lints").
       num_arms: K >= 1.
       dim: raw context width d >= 1 (the bias feature is added by the learner).
       **options: static options of the factory (bias, refactor, importance_weighted,
-        update_form).
+        update_form, restore_every).
 
     Returns:
       A Bandit.
@@ -51,8 +59,10 @@ def make_for_runner(name: str, num_arms: int = 6, dim: int = 128, **options) -> 
     """``make`` for learners that `run.make_run` steps (sweeps, replay, protocol).
 
     The runner refreshes as often as the learner needs (`Bandit.max_refresh_every`),
-    so LinUCB may use its faster write-back at large d (update_form="auto", see
-    linucb.py) unless ``options`` choose one. Code that calls `update` in its own
+    so LinUCB and LinTS may use their faster write-back at large d
+    (update_form="auto", see linucb.py) unless ``options`` choose one. The
+    discounted learners (dlinucb, degreedy) have no such option and run their
+    plain form (see dlinucb.py for what that costs). Code that calls `update` in its own
     loop should use ``make``, whose learners need no refresh for correctness.
     """
     factory = ALGORITHMS[name][0] if name in ALGORITHMS else None
@@ -66,19 +76,23 @@ def uses(name: str) -> tuple[str, ...]:
     return ALGORITHMS[name][1]
 
 
-def validate_hyper(alpha=0.0, reg=1.0, epsilon=0.0, strength=float("inf")) -> None:
+def validate_hyper(
+    alpha=0.0, reg=1.0, epsilon=0.0, gamma=1.0, strength=float("inf")
+) -> None:
     """Raises ValueError naming the first out-of-range hyperparameter.
 
     Args:
       alpha: scalar or array, must be finite and >= 0.
       reg: scalar or array, must be finite and > 0.
       epsilon: scalar or array, must lie in [0, 1].
+      gamma: scalar or array, must lie in (0, 1].
       strength: scalar or array, must be > 0 (inf allowed, nan not).
     """
     checks = (
         ("alpha", alpha, lambda v: np.isfinite(v) & (v >= 0), ">= 0"),
         ("reg", reg, lambda v: np.isfinite(v) & (v > 0), "> 0"),
         ("epsilon", epsilon, lambda v: (v >= 0) & (v <= 1), "in [0, 1]"),
+        ("gamma", gamma, lambda v: (v > 0) & (v <= 1), "in (0, 1]"),
         ("strength", strength, lambda v: v > 0, "> 0 (inf keeps the prior)"),
     )
     for name, value, ok, rule in checks:
@@ -91,6 +105,8 @@ def validate_hyper(alpha=0.0, reg=1.0, epsilon=0.0, strength=float("inf")) -> No
 __all__ = [
     "ALGORITHMS",
     "Bandit",
+    "DEGreedyState",
+    "DLinUCBState",
     "EGreedyState",
     "Hyper",
     "LinUCBState",
@@ -99,9 +115,12 @@ __all__ = [
     "augment",
     "broadcast_hyper",
     "make",
+    "make_degreedy",
+    "make_dlinucb",
     "make_egreedy",
     "make_for_runner",
     "make_linucb",
+    "make_lints",
     "prior_from_data",
     "scaled_prior",
     "uses",

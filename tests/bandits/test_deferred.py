@@ -40,7 +40,7 @@ def test_flush_applies_every_correction_to_its_arm(jit, used):
 
 
 def _learner_state(bandit, num):
-    hyper = bandits.Hyper(*(jnp.ones((num,), jnp.float32) for _ in range(3)))
+    hyper = bandits.broadcast_hyper(bandits.Hyper(alpha=1.0, reg=1.0, epsilon=1.0), num)
     states = jax.eval_shape(jax.vmap(lambda hp: bandit.init(hp)), hyper)
     return states, jax.eval_shape(lambda: hyper)
 
@@ -73,7 +73,8 @@ def test_chunk_at_full_width_fits_an_80_gb_card():
     env, params = make_synthetic(jax.random.key(0), 2048, K, pool_size=64)
     run = runner.make_run(bandit, env, 64, checkpoints=(64,))
     num = 256
-    hyper = bandits.Hyper(*(jax.ShapeDtypeStruct((num,), jnp.float32),) * 3)
+    fields = len(bandits.Hyper._fields)
+    hyper = bandits.Hyper(*(jax.ShapeDtypeStruct((num,), jnp.float32),) * fields)
     keys = jax.eval_shape(lambda: jax.random.split(jax.random.key(0), num))
     compiled = jax.jit(jax.vmap(run, in_axes=(None, 0, 0))).lower(params, hyper, keys)
     peak = memory.compiled_peak_bytes(compiled.compile())

@@ -16,7 +16,10 @@ from mjx_bite.synthetic import make_synthetic
 from tests.forms import assert_forms_agree
 
 K, D = 4, 3
-NAMES = sorted(bandits.ALGORITHMS)
+# the learners whose warm start the published code defines (and whose states
+# these tests read); the other learners scale their prior the same way
+# (test_every_learner_scales_its_prior)
+NAMES = ("egreedy", "linucb")
 
 
 def _logged(num=40, dim=D, seed=1):
@@ -56,7 +59,12 @@ def _todays_prior(contexts, actions, losses, propensities, num_arms):
 
 
 def _hyper(alpha=0.5, reg=1.0, epsilon=0.0, strength=np.inf):
-    return bandits.Hyper(*(jnp.float32(v) for v in (alpha, reg, epsilon, strength)))
+    return bandits.Hyper(
+        alpha=jnp.float32(alpha),
+        reg=jnp.float32(reg),
+        epsilon=jnp.float32(epsilon),
+        strength=jnp.float32(strength),
+    )
 
 
 # ----------------------------------------------------------- prior_from_data
@@ -343,6 +351,7 @@ def test_vmapped_strength_equals_single_learners(name, form, key):
         epsilon=jnp.full((num,), 0.2, jnp.float32),
         strength=jnp.asarray([np.inf, 2.0, 50.0], jnp.float32),
     )
+    hp = bandits.broadcast_hyper(hp, num)
     loop = _loop(bandit, key)
     run = jax.vmap(lambda h: loop(h, prior, contexts, table)[1][0])
     batched = np.asarray(jax.jit(run)(hp))
@@ -413,3 +422,21 @@ def test_replay_sweeps_strength_per_learner(name):
     for i, n in enumerate(strengths):
         one = replay(name, contexts, table, prior=prior, strength=float(n), **hp)
         np.testing.assert_array_equal(many.actions[i], one.actions)
+
+
+@pytest.mark.parametrize("name", sorted(bandits.ALGORITHMS))
+def test_every_learner_scales_its_prior(name):
+    """Every registered learner reads Hyper.strength: inf starts from the prior as
+    built (bitwise), a finite strength from the scaled statistics."""
+    prior = _weighted()
+    bandit = bandits.make(name, K, D)
+    as_built = bandit.init(_hyper(reg=2.0), prior)
+    chex.assert_trees_all_equal(
+        bandit.init(_hyper(reg=2.0, strength=float("inf")), prior), as_built
+    )
+    scaled = bandits.scaled_prior(prior, 5.0)
+    chex.assert_trees_all_close(
+        bandit.init(_hyper(reg=2.0, strength=5.0), prior),
+        bandit.init(_hyper(reg=2.0), scaled),
+    )
+    assert "strength" in bandits.uses(name)
