@@ -1,9 +1,10 @@
 """mjx_bite: vmapped contextual bandits and MJX skewering for robot feeding."""
 
 from mjx_bite import bandits
+from mjx_bite.constants import VERSION
 from mjx_bite.stream import replay
 
-__version__ = "0.1.0"
+__version__ = VERSION
 
 
 def run_sweep(config):

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-PACKAGE_VERSION = "0.1.0"
+from mjx_bite.constants import VERSION as PACKAGE_VERSION
+
 _TRACKED_PACKAGES = (
     "mjx_bite",
     "jax",

@@ -13,11 +13,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from mjx_bite.constants import BACKGROUNDS, PITCHES
 from mjx_bite.io import atomic_save_npz, atomic_write_text, load_npz
-from mjx_bite.sim.scene import BACKGROUNDS
 
 CSV_COLUMNS = ("food", "background", "pitch", "roll_deg", "trials", "successes")
-PITCHES = ("VS", "TV", "TA")
 ARRAY_FIELDS = (
     "success",
     "valid",

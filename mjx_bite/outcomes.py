@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_bite.constants import ACTION_NAMES, BACKGROUNDS
 from mjx_bite.io import atomic_save_npz, load_npz
 from mjx_bite.outcome_table import (
     ARRAY_FIELDS,
@@ -32,9 +33,7 @@ from mjx_bite.outcome_table import (
     write_csv,
 )
 from mjx_bite.sharding import BatchMesh
-from mjx_bite.sim.actions import ACTION_NAMES
 from mjx_bite.sim.randomize import Instances
-from mjx_bite.sim.scene import BACKGROUNDS
 from mjx_bite.sim.skewer import NUM_HAPTIC
 
 __all__ = [

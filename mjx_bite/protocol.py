@@ -25,6 +25,7 @@ import numpy as np
 
 from mjx_bite import bandits
 from mjx_bite.bandits.base import Hyper, Prior
+from mjx_bite.constants import ACTION_NAMES, TA_ACTIONS
 from mjx_bite.env import (
     TableParams,
     make_schedule,
@@ -34,11 +35,9 @@ from mjx_bite.env import (
 )
 from mjx_bite.sweep import Grid, run_grid
 
-TA_ACTIONS = (4, 5)  # TA0, TA90
 PHASES = (("banana_unripe", 27), ("banana_ripe", 27), ("carrot", 5), ("banana_ripe", 5))
 WINDOW = 5  # sliding window of the adoption measure
 ADOPT = 4  # TA in >= 4 of 5 (80%)
-ACTION_LABELS = ("VS0", "VS90", "TV0", "TV90", "TA0", "TA90")
 SUMMARY_COLUMNS = (
     "algorithm", "alpha", "reg", "epsilon", "dim", "num_seeds", "first_ta_median",
     "seeds_ta_last5_ge80", "carrot_optimal_rate", "ripe_final_optimal_rate",
@@ -211,7 +210,7 @@ def prior_beliefs(
             rows.append(
                 dict(
                     food=name,
-                    action=ACTION_LABELS[a],
+                    action=ACTION_NAMES[a],
                     prior_success=float(pred[:, a].mean()),
                     true_success=float(true[sel, a].mean()),
                     ucb_width=float(np.sqrt(quad[:, a]).mean()),
@@ -416,7 +415,7 @@ def plot_action_counts(
             cum = np.cumsum(acts == a, axis=1)  # [S, T]
             lo, med, hi = np.percentile(cum, [10, 50, 90], axis=0)
             colour = colours[(a // 2) % len(colours)]
-            name = ACTION_LABELS[a] if a < len(ACTION_LABELS) else f"a{a}"
+            name = ACTION_NAMES[a] if a < len(ACTION_NAMES) else f"a{a}"
             ax.plot(attempts, med, "-" if a % 2 == 0 else "--", color=colour,
                     label=name, lw=1.5)  # fmt: skip
             ax.fill_between(attempts, lo, hi, color=colour, alpha=0.12, lw=0)

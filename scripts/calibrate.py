@@ -63,6 +63,8 @@ import pandas as pd  # noqa: E402
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from configs import foods as foods_config  # noqa: E402
 from mjx_bite import outcomes, sim  # noqa: E402
+from mjx_bite.constants import PITCHES, paper_figures  # noqa: E402
+from mjx_bite.constants import REAL_OUTCOMES as REAL  # noqa: E402
 from mjx_bite.io import atomic_save_npz, atomic_write_text, load_npz  # noqa: E402
 from mjx_bite.sim import foods as foods_lib  # noqa: E402
 from mjx_bite.sim import scene as scene_lib  # noqa: E402
@@ -86,14 +88,7 @@ BOUNDS = {  # physical ranges of the search (log-space clip)
     "friction": (0.1, 1.2),
     "strength_spread": (0.1, 1.5),
 }
-PAPER = {  # robot figures of the paper: VS, TV, TA success (isolated, roll 0)
-    "banana_unripe": (0.33, 0.27, 0.30),
-    "banana_ripe": (0.0, 0.0, 0.83),
-}
-REAL = (
-    pathlib.Path(__file__).resolve().parents[1]
-    / "mjx_bite/data/real_skewer_outcomes.csv"
-)
+PAPER = paper_figures()  # robot figures: VS, TV, TA success (isolated, roll 0)
 
 
 def targets(foods: list[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -108,7 +103,7 @@ def targets(foods: list[str]) -> tuple[np.ndarray, np.ndarray]:
             continue
         for row in real[real.food == food].itertuples():
             b = sim.BACKGROUNDS.index(row.background)
-            a = 2 * ("VS", "TV", "TA").index(row.pitch) + row.roll_deg // 90
+            a = 2 * PITCHES.index(row.pitch) + row.roll_deg // 90
             rate[i, b, a], weight[i, b, a] = row.successes / row.trials, row.trials
     return rate, weight
 

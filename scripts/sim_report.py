@@ -24,7 +24,10 @@ import pandas as pd
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-REAL = ROOT / "mjx_bite/data/real_skewer_outcomes.csv"
+from mjx_bite.constants import PITCHES, REAL_OUTCOMES, paper_figures  # noqa: E402
+
+REAL = REAL_OUTCOMES
+PAPER = paper_figures()
 KEYS = ["food", "background", "pitch", "roll_deg"]
 SPANET = (
     "apple",
@@ -44,8 +47,6 @@ SPANET = (
     "spinach",
     "strawberry",
 )
-PITCHES = ("VS", "TV", "TA")
-PAPER = {"banana_unripe": (0.33, 0.27, 0.30), "banana_ripe": (0.0, 0.0, 0.83)}
 
 
 def _rates(df: pd.DataFrame, by: list[str]) -> pd.Series:

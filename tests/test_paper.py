@@ -50,7 +50,8 @@ def test_bad_configs_fail_before_compute(changes, message):
 
 def test_report_reads_the_warm_start_beliefs(tmp_path):
     from mjx_bite.analysis.tables import SUMMARY_COLUMNS
-    from mjx_bite.protocol import ACTION_LABELS, BELIEF_COLUMNS
+    from mjx_bite.constants import ACTION_NAMES
+    from mjx_bite.protocol import BELIEF_COLUMNS
     from mjx_bite.protocol import SUMMARY_COLUMNS as PS
 
     (tmp_path / "sweep").mkdir()
@@ -71,7 +72,7 @@ def test_report_reads_the_warm_start_beliefs(tmp_path):
                     ("banana_ripe", a, 0.7 - 0.1 * i, 0.1, 0.05, 250 + i),
                 )
             )
-            for i, a in enumerate(ACTION_LABELS)
+            for i, a in enumerate(ACTION_NAMES)
         ]
     )
     beliefs.to_csv(tmp_path / "protocol" / "prior_beliefs.csv", index=False)

@@ -9,6 +9,7 @@ import pytest
 from mjx_bite import protocol
 from mjx_bite.commands import protocol as command
 from mjx_bite.configs_loader import load_config_file
+from mjx_bite.constants import ACTION_NAMES
 from mjx_bite.protocol import Learner
 
 NAMES = ("apple", "banana_unripe", "banana_ripe", "carrot")
@@ -147,7 +148,7 @@ def test_prior_beliefs_match_a_direct_ridge_fit():
         for j, f in ((a, 2), (6 + a, 0)):
             x = x1[food == f]
             r = rows[j]
-            assert r["action"] == protocol.ACTION_LABELS[a]
+            assert r["action"] == ACTION_NAMES[a]
             pred = (1 - x @ theta).mean()
             np.testing.assert_allclose(r["prior_success"], pred, atol=1e-5)
             quad = np.einsum("ni,ij,nj->n", x, a_inv, x)

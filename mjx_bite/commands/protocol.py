@@ -20,9 +20,8 @@ import numpy as np
 import pandas as pd
 
 from mjx_bite import protocol
+from mjx_bite.constants import BACKGROUNDS
 from mjx_bite.io import atomic_save_npz, atomic_write_text, write_provenance
-
-BACKGROUNDS = ("isolated", "wall", "lettuce")  # as mjx_bite.outcomes (no sim import)
 
 
 def typed(config) -> dict:

@@ -1,20 +1,28 @@
-"""Perception: ray-cast RGB-D crops of food instances and SPANet-style features."""
+"""Perception: ray-cast RGB-D crops of food instances and SPANet-style features.
 
-from mjx_bite.perception.contexts import ContextTable, load_contexts, save_contexts
-from mjx_bite.perception.pipeline import Featurized, FeaturizerSpec, featurize
-from mjx_bite.perception.render import RenderParams, render_instances
-from mjx_bite.perception.spanet import SpaNet
-from mjx_bite.perception.train import TrainConfig
+The names below load on first use, so that `mjx_bite.perception.table` and
+`mjx_bite.perception.contexts` import without the renderer (and MuJoCo).
+"""
 
-__all__ = [
-    "ContextTable",
-    "Featurized",
-    "FeaturizerSpec",
-    "RenderParams",
-    "SpaNet",
-    "TrainConfig",
-    "featurize",
-    "load_contexts",
-    "render_instances",
-    "save_contexts",
-]
+import importlib
+
+_EXPORTS = {
+    "ContextTable": "contexts",
+    "load_contexts": "contexts",
+    "save_contexts": "contexts",
+    "Featurized": "pipeline",
+    "FeaturizerSpec": "pipeline",
+    "featurize": "pipeline",
+    "RenderParams": "render",
+    "render_instances": "render",
+    "SpaNet": "spanet",
+    "TrainConfig": "train",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'mjx_bite.perception' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)

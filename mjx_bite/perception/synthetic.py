@@ -12,14 +12,12 @@ in tests and in ``scripts/bench_featurize.py --synthetic``.
 from __future__ import annotations
 
 import csv
-import pathlib
 
 import numpy as np
 
+from mjx_bite.constants import REAL_OUTCOMES as _REAL
+from mjx_bite.constants import paper_figures
 from mjx_bite.perception.table import ACTION_NAMES, BACKGROUNDS, OutcomeTable
-
-_DATA = pathlib.Path(__file__).resolve().parent.parent / "data"
-_REAL = _DATA / "real_skewer_outcomes.csv"
 
 # shape class (0 ellipsoid, 1 box, 2 capsule) and typical half sizes (m)
 _GEOMETRY: dict[str, tuple[int, tuple[float, float, float]]] = {
@@ -44,7 +42,7 @@ _GEOMETRY: dict[str, tuple[int, tuple[float, float, float]]] = {
     "strawberry": (0, (0.016, 0.013, 0.012)),
 }
 # robot experiment (DESIGN.md): rates per pitch VS, TV, TA, both rolls
-_EXPERIMENT = {"banana_unripe": (0.33, 0.27, 0.30), "banana_ripe": (0.0, 0.0, 0.83)}
+_EXPERIMENT = paper_figures()
 
 DEFAULT_FOODS = tuple(sorted(_GEOMETRY))
 

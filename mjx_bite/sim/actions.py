@@ -22,10 +22,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from mjx_bite.constants import ACTION_NAMES, NUM_ACTIONS  # noqa: F401 (re-exported)
 from mjx_bite.sim.rotations import rot_x, rot_z
 
-ACTION_NAMES = ("VS0", "VS90", "TV0", "TV90", "TA0", "TA90")
-NUM_ACTIONS = 6
 TILT = 0.5  # rad (~29 deg) from vertical, as on the real robot
 INSERT_SPEED = 0.08  # m/s along the path
 CLEARANCE = 0.01  # m above the item's top at the start (vertical)

@@ -27,10 +27,10 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
+from mjx_bite.constants import BACKGROUNDS
 from mjx_bite.sim import arm, tines
 
 FORK_MODES = ("fork", "arm")
-BACKGROUNDS = ("isolated", "wall", "lettuce")
 FOOD_GEOMS = ("food_ellipsoid", "food_box", "food_capsule")  # index = shape class
 FOOD_SITES = ("s1", "s1m", "s2", "s2m")
 PARK = 5.0  # m, where the wall plane waits when the background has no rim
