@@ -18,10 +18,10 @@ from ml_collections import ConfigDict
 
 from mjx_bite import bandits
 from mjx_bite.analysis.tables import row_label, summarize_points, to_markdown
+from mjx_bite.envs.synthetic import make_synthetic
 from mjx_bite.io import atomic_save_npz, atomic_write_text, cache_root, write_provenance
 from mjx_bite.run import Env, log_checkpoints, run_baselines
 from mjx_bite.sweep import build_grid, learner_keys, run_grid
-from mjx_bite.synthetic import make_synthetic
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -56,7 +56,7 @@ def _build_synthetic(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir, ho
 @register_env("table")
 def _build_table(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir, horizon):
     del horizon  # phases repeat cyclically
-    from mjx_bite.env import build_table
+    from mjx_bite.envs.table import build_table
 
     return build_table(env_cfg, dim, num_arms, cache_dir)
 
@@ -64,14 +64,14 @@ def _build_table(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir, horizo
 @register_env("live")
 def _build_live(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir, horizon):
     del horizon  # phases repeat cyclically
-    from mjx_bite.live import build_live
+    from mjx_bite.envs.live import build_live
 
     return build_live(env_cfg, dim, num_arms, cache_dir)
 
 
 @register_env("logged")
 def _build_logged(env_cfg: ConfigDict, dim: int, num_arms: int, cache_dir, horizon):
-    from mjx_bite.env import build_logged
+    from mjx_bite.envs.table import build_logged
 
     return build_logged(env_cfg, dim, num_arms, cache_dir, horizon=horizon)
 

@@ -26,7 +26,7 @@ import numpy as np
 from mjx_bite import bandits
 from mjx_bite.bandits.base import Hyper, Prior
 from mjx_bite.constants import ACTION_NAMES, TA_ACTIONS
-from mjx_bite.env import (
+from mjx_bite.envs.table import (
     TableParams,
     make_schedule,
     make_table_env,

@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 from mjx_bite import bandits, sweep  # noqa: E402
 from mjx_bite import run as runner  # noqa: E402
 from mjx_bite.bandits import linucb, pooled, reference  # noqa: E402
-from mjx_bite.synthetic import make_synthetic  # noqa: E402
+from mjx_bite.envs.synthetic import make_synthetic  # noqa: E402
 
 K = 6
 HYPER = dict(alpha=0.05, reg=1.0, epsilon=0.1)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mjx_bite import bandits
-from mjx_bite.env import make_schedule, make_table_env, table_params
+from mjx_bite.envs.table import make_schedule, make_table_env, table_params
 from mjx_bite.run import log_checkpoints, make_run, round_keys
 
 NAMES = ("apple", "carrot", "banana_ripe")
@@ -87,7 +87,7 @@ def test_table_builder_from_cached_stages(monkeypatch):
     from ml_collections import ConfigDict
 
     from mjx_bite.commands import protocol as command
-    from mjx_bite.env import build_table
+    from mjx_bite.envs.table import build_table
 
     food, success, valid, features = small_table()
     table = SimpleNamespace(success=success, valid=valid, food=food, food_names=NAMES)

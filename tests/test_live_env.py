@@ -12,8 +12,8 @@ import pytest
 
 from configs import foods as foods_config
 from mjx_bite import bandits, outcomes, sim
-from mjx_bite.env import make_schedule, make_table_env, table_params
-from mjx_bite.live import build_live, live_params, make_live_env
+from mjx_bite.envs.live import build_live, live_params, make_live_env
+from mjx_bite.envs.table import make_schedule, make_table_env, table_params
 from mjx_bite.run import make_run, round_keys, split_run_key
 from mjx_bite.sim import scene as scene_lib
 from mjx_bite.sim import skewer

@@ -7,7 +7,7 @@ import pytest
 from ml_collections import ConfigDict
 
 from mjx_bite import bandits
-from mjx_bite.env import build_logged, logged_params, make_logged_env
+from mjx_bite.envs.table import build_logged, logged_params, make_logged_env
 from mjx_bite.logged import LoggedData, save_logged
 from mjx_bite.run import make_run, split_run_key
 from mjx_bite.sweep import build_grid, run_grid

@@ -10,7 +10,7 @@ import pytest
 
 from mjx_bite import bandits
 from mjx_bite import run as runner
-from mjx_bite.synthetic import make_synthetic
+from mjx_bite.envs.synthetic import make_synthetic
 
 K, D, T = 6, 4, 256  # T a multiple of refresh_every: one scan body, quicker compile
 NAMES = sorted(bandits.ALGORITHMS)

@@ -14,7 +14,7 @@ SCRIPT = textwrap.dedent(
     from mjx_bite import bandits
     from mjx_bite.run import log_checkpoints
     from mjx_bite.sweep import build_grid, run_grid
-    from mjx_bite.synthetic import make_synthetic
+    from mjx_bite.envs.synthetic import make_synthetic
 
     env, params = make_synthetic(jax.random.key(1), 8, pool_size=64)
     out = {"devices": len(jax.devices())}

@@ -8,6 +8,7 @@ import pytest
 from mjx_bite import bandits
 from mjx_bite import sweep as sweep_lib
 from mjx_bite.bandits.base import Hyper
+from mjx_bite.envs.synthetic import make_synthetic
 from mjx_bite.run import log_checkpoints, make_run
 from mjx_bite.sweep import (
     auto_chunk_size,
@@ -16,7 +17,6 @@ from mjx_bite.sweep import (
     learner_keys,
     run_grid,
 )
-from mjx_bite.synthetic import make_synthetic
 
 HORIZON = 120
 CHECKPOINTS = log_checkpoints(HORIZON, 10)

@@ -7,9 +7,9 @@ import pytest
 
 from mjx_bite import bandits
 from mjx_bite.bandits import pooled, reference
+from mjx_bite.envs.synthetic import make_synthetic
 from mjx_bite.run import Env
 from mjx_bite.sweep import build_grid, choose_form, state_bytes
-from mjx_bite.synthetic import make_synthetic
 from tests.forms import assert_forms_agree
 
 K, D, M, T = 6, 24, 10, 150

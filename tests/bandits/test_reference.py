@@ -11,7 +11,7 @@ from mjx_bite import bandits
 from mjx_bite import run as runner
 from mjx_bite.bandits import reference
 from mjx_bite.bandits.reference import History
-from mjx_bite.synthetic import make_synthetic
+from mjx_bite.envs.synthetic import make_synthetic
 
 K = 6
 

@@ -162,7 +162,7 @@ def test_linear_probe_reads_linear_signal_and_skips_invalid_rows():
     rates_nan[1] = np.nan
     assert contexts.heldout_linear_mae(ctx, rates_nan, reg=1e-9) < 1e-5
     # the same fit defines the sweeps' best linear policy
-    from mjx_bite.env import best_linear_loss
+    from mjx_bite.envs.table import best_linear_loss
 
     fit = np.flatnonzero(split == "train")
     loss = 1.0 - rates

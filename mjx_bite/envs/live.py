@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_bite.env import TableParams, make_table_env
+from mjx_bite.envs.table import TableParams, make_table_env
 from mjx_bite.run import Env, Round
 
 NOISE_MODES = ("table", "fresh")
@@ -131,7 +131,7 @@ def build_live(
     """
     from mjx_bite import outcomes
     from mjx_bite.commands import simulate
-    from mjx_bite.env import build_table
+    from mjx_bite.envs.table import build_table
     from mjx_bite.sim import scene as scene_lib
     from mjx_bite.sim import skewer
 

@@ -1,0 +1,1 @@
+"""Registered bandit environments: synthetic, table, live, logged."""
