@@ -109,8 +109,9 @@ def main(argv: list[str] | None = None) -> int:
 
         jax.distributed.initialize()  # reads the cluster's environment (SLURM, ...)
     module = importlib.import_module(f"mjx_bite.commands.{stage}")
+    extra = {"gif": fv.gif} if stage in ("simulate", "paper") else {}
     try:
-        module.run(config, out_dir, cache_dir, {"gif": fv.gif, "debug": fv.debug})
+        module.run(config, out_dir, cache_dir, **extra)
     except ValueError as err:
         if fv.debug or os.environ.get("MJX_BITE_DEBUG"):
             raise

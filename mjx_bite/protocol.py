@@ -14,12 +14,9 @@ References:
 
 from __future__ import annotations
 
-import io
-import os
 from collections.abc import Sequence
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -31,7 +28,6 @@ from mjx_bite.envs.table import (
     make_schedule,
     make_table_env,
     table_params,
-    usable_instances,
 )
 from mjx_bite.sweep import Grid, run_grid
 
@@ -109,48 +105,32 @@ def protocol_params(
     return table_params(features, success, valid, schedule)
 
 
-def warm_start_prior(
-    key: jax.Array, params: TableParams, seen: np.ndarray, rows_per_instance: int = 1
-) -> Prior:
-    """Ridge statistics of uniformly logged attempts on seen-food instances.
+def protocol_inputs(table, ctx, phases, backgrounds) -> tuple:
+    """(TableParams, seen [N], allowed [N]) from an OutcomeTable and a ContextTable.
 
-    Each seen instance gets `rows_per_instance` attempts with a uniform action and
-    the simulated outcome of a uniformly drawn valid noise seed (p = 1/K).
-
-    Args:
-      key: typed PRNG key.
-      params: the table env's params.
-      seen: [N] bool instances of previously seen foods.
-      rows_per_instance: logged attempts per seen instance.
-
-    Returns:
-      Prior for the learners (bias feature included).
+    allowed marks the instances on the schedule's backgrounds.
     """
-    seen = np.asarray(seen, bool)
-    if seen.shape != (params.features.shape[0],) or not seen.any():
+    n = table.success.shape[0]
+    instance = np.asarray(ctx.instance)
+    if np.sort(instance).tolist() != list(range(n)):
         raise ValueError(
-            f"seen must be [N={params.features.shape[0]}] bool with some True"
+            f"contexts cover instances {instance.size} rows, not each of the "
+            f"table's {n} instances once"
         )
-    usable = seen & usable_instances(params.valid)
-    inst = np.repeat(np.flatnonzero(usable), int(rows_per_instance)).astype(np.int32)
-    num_arms = params.success.shape[1]
-
-    def one(key, i):
-        key_action, key_seed = jax.random.split(key)
-        action = jax.random.randint(key_action, (), 0, num_arms, jnp.int32)
-        valid = params.valid[i, action]
-        s = jax.random.categorical(key_seed, jnp.where(valid, 0.0, -jnp.inf))
-        return action, 1.0 - params.success[i, action, s].astype(jnp.float32)
-
-    keys = jax.random.split(key, inst.size)
-    action, loss = jax.device_get(jax.jit(jax.vmap(one))(keys, jnp.asarray(inst)))
-    return bandits.prior_from_data(
-        np.asarray(params.features)[inst],
-        np.asarray(action),
-        np.asarray(loss),
-        np.full(inst.size, 1.0 / num_arms),
-        num_arms=num_arms,
+    order = np.argsort(instance)
+    features = np.asarray(ctx.features, np.float32)[order]
+    seen = np.asarray(ctx.seen, bool)[order]
+    allowed = np.isin(np.asarray(ctx.background)[order], backgrounds)
+    params = protocol_params(
+        features,
+        table.success,
+        table.valid,
+        table.food,
+        table.food_names,
+        phases,
+        allowed,
     )
+    return params, seen, allowed
 
 
 BELIEF_COLUMNS = (
@@ -375,59 +355,3 @@ def learner_label(lr: Learner) -> str:
     if lr.algorithm == "linucb":
         return f"linucb alpha={lr.alpha:g}"
     return f"egreedy eps={lr.epsilon:g}"
-
-
-def plot_action_counts(
-    path: str | os.PathLike,
-    actions: np.ndarray,
-    labels: Sequence[str],
-    phases: Sequence[tuple[str, int]],
-    num_arms: int = 6,
-) -> None:
-    """Cumulative action counts per attempt, median and 10-90% band over seeds.
-
-    One panel per learner; colour = pitch (VS, TV, TA), line style = roll (0, 90).
-
-    Args:
-      path: PNG to write (atomically).
-      actions: [G, S, T] int recorded actions.
-      labels: G panel titles.
-      phases: the schedule, drawn as vertical lines.
-      num_arms: K.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mjx_bite.io import atomic_write_bytes
-
-    actions = np.asarray(actions)
-    num_panels, _, horizon = actions.shape
-    attempts = np.arange(1, horizon + 1)
-    colours = ("tab:blue", "tab:orange", "tab:green")
-    fig, axes = plt.subplots(
-        1, num_panels, figsize=(4.2 * num_panels, 3.6), dpi=120, squeeze=False,
-        sharey=True,
-    )  # fmt: skip
-    for ax, acts, label in zip(axes[0], actions, labels, strict=True):
-        for a in range(num_arms):
-            cum = np.cumsum(acts == a, axis=1)  # [S, T]
-            lo, med, hi = np.percentile(cum, [10, 50, 90], axis=0)
-            colour = colours[(a // 2) % len(colours)]
-            name = ACTION_NAMES[a] if a < len(ACTION_NAMES) else f"a{a}"
-            ax.plot(attempts, med, "-" if a % 2 == 0 else "--", color=colour,
-                    label=name, lw=1.5)  # fmt: skip
-            ax.fill_between(attempts, lo, hi, color=colour, alpha=0.12, lw=0)
-        for end in np.cumsum([n for _, n in phases])[:-1]:
-            ax.axvline(end + 0.5, color="0.5", lw=0.8, ls=":")
-        ax.set_title(label, fontsize=9)
-        ax.set_xlabel("attempt")
-    axes[0, 0].set_ylabel("cumulative count (median, 10-90%)")
-    axes[0, -1].legend(fontsize=7, loc="upper left")
-    fig.suptitle(" | ".join(f"{f} x{n}" for f, n in phases), fontsize=8)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())

@@ -30,7 +30,6 @@ def get_config() -> config_dict.ConfigDict:
             sim=sim,
             featurizer=featurizer,
             show="unseen",
-            warm_start=True,
             seed=0,
         )
     )

@@ -80,14 +80,14 @@ def test_linucb_learns_the_table():
     assert float(m.optimal_frac) > 0.7
 
 
-def test_table_builder_from_cached_stages(monkeypatch):
-    """build_table (ENV_BUILDERS "table") over stand-ins of the cached stages."""
+def test_table_env_from_its_inputs():
+    """The registered "table" env over stand-ins of the cached stages."""
     from types import SimpleNamespace
 
     from ml_collections import ConfigDict
 
-    from mjx_bite.commands import protocol as command
-    from mjx_bite.envs.table import build_table
+    from mjx_bite import specs
+    from mjx_bite.envs import table as table_env
 
     food, success, valid, features = small_table()
     table = SimpleNamespace(success=success, valid=valid, food=food, food_names=NAMES)
@@ -95,16 +95,22 @@ def test_table_builder_from_cached_stages(monkeypatch):
     ctx = SimpleNamespace(
         features=features[order], instance=order, seen=food[order] < 2
     )
-    monkeypatch.setattr(command, "outcome_table", lambda cfg, cache, flags: table)
-    monkeypatch.setattr(command, "context_table", lambda cfg, t, d, cache, f: ctx)
-    cfg = ConfigDict(dict(featurizer=dict(dims=(3, 8)), show="unseen"))
-    env, params, prior = build_table(cfg, 3, 6, None)
+    spec = table_env.TableEnvSpec(
+        featurizer=SimpleNamespace(dims=(3, 8)), show="unseen"
+    )
+    env, params, prior = table_env.from_inputs(spec, table, ctx, 3, warm_start=True)
     np.testing.assert_allclose(params.features, features)
     assert set(np.asarray(params.pool[0, : int(params.pool_size[0])])) == {8, 9, 10, 11}
     assert prior is not None and prior.xx.shape == (6, 4, 4)
     assert float(prior.xx[:, 0, 0].sum()) == pytest.approx(8 * 6)  # 8 rows, 1/p = 6
+    assert table_env.from_inputs(spec, table, ctx, 3, warm_start=False)[2] is None
+    spec = spec._replace(sim=object())
     with pytest.raises(ValueError, match="not a featurizer width"):
-        build_table(cfg, 5, 6, None)
+        table_env.validate(spec, (3, 5), 6, 10)
+    with pytest.raises(ValueError, match="show must be"):
+        table_env.validate(spec._replace(show="some"), (3,), 6, 10)
+    with pytest.raises(ValueError, match="env.sim and env.featurizer are required"):
+        specs.env_spec(ConfigDict(dict(name="table")), (3,), 6, 10)
 
 
 def test_regret_against_best_linear_policy():

@@ -12,7 +12,7 @@ import pytest
 
 from configs import foods as foods_config
 from mjx_bite import bandits, outcomes, sim
-from mjx_bite.envs.live import build_live, live_params, make_live_env
+from mjx_bite.envs.live import LiveSpec, live_params, make, make_live_env
 from mjx_bite.envs.table import make_schedule, make_table_env, table_params
 from mjx_bite.run import make_run, round_keys, split_run_key
 from mjx_bite.sim import scene as scene_lib
@@ -130,7 +130,5 @@ def test_bad_noise_mode_and_row_mismatch(world):
 
 
 def test_builder_rejects_bad_noise_before_simulating(tmp_path):
-    from ml_collections import ConfigDict
-
     with pytest.raises(ValueError, match="env.noise must be one of"):
-        build_live(ConfigDict({"noise": "later"}), 8, 6, tmp_path)
+        make(LiveSpec(noise="later"), 8, cache_dir=tmp_path)

@@ -7,7 +7,7 @@ import pytest
 from ml_collections import ConfigDict
 
 from mjx_bite import bandits
-from mjx_bite.envs.table import build_logged, logged_params, make_logged_env
+from mjx_bite.envs.logged import LoggedSpec, logged_params, make, make_logged_env
 from mjx_bite.logged import LoggedData, save_logged
 from mjx_bite.run import make_run, split_run_key
 from mjx_bite.sweep import build_grid, run_grid
@@ -85,21 +85,21 @@ def test_bad_inputs(tmp_path):
         logged_params(data(), "ips")
     good = tmp_path / "logged.csv"
     save_logged(good, data())
-    cfg = ConfigDict(dict(path=str(good), imputation="dr"))
-    env, params, prior = build_logged(cfg, 2, 6, None)
+    cfg = LoggedSpec(path=str(good), imputation="dr")
+    env, params, prior = make(cfg, 2)
     assert prior is None and env.dim == 2
     np.testing.assert_allclose(params.imputed, DR, atol=1e-6)
     with pytest.raises(ValueError, match="exceeds the 6 logged rows"):
-        build_logged(cfg, 2, 6, None, horizon=10)
+        make(cfg, 2, horizon=10)
     with pytest.raises(ValueError, match="d=2"):
-        build_logged(cfg, 3, 6, None)
+        make(cfg, 3)
     bad = tmp_path / "bad.csv"
     text = good.read_text().splitlines()
     cells = text[3].split(",")
     cells[1] = "7"  # action outside 0..5
     bad.write_text("\n".join([*text[:3], ",".join(cells), *text[4:]]) + "\n")
     with pytest.raises(ValueError, match="bad.csv.*'action' is outside 0..5 at row 2"):
-        build_logged(ConfigDict(dict(path=str(bad), imputation="dr")), 2, 6, None)
+        make(LoggedSpec(path=str(bad)), 2)
 
 
 def test_runs_in_run_grid():
@@ -123,3 +123,32 @@ def test_pooled_replay_equals_dense():
     grid = build_grid("egreedy", {"epsilon": (0.0, 0.5)}, 4, bandits.Hyper(reg=1.0))
     bandit = bandits.make_for_runner("egreedy", 6, 2)
     assert_forms_agree(bandit, env, params, grid, 6, atol=1e-5)
+
+
+def test_a_sweep_over_logged_data_without_a_path_names_the_field(capsys):
+    from mjx_bite import cli
+
+    argv = ["mjx-bite", "sweep", "--config=sweeps/smoke.py"]
+    argv += ["--config.base.env.name=logged", "--out", "unused"]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "env.path" in err and "needs a data file" in err
+
+
+def test_logged_fields_are_checked_against_the_data(tmp_path):
+    from mjx_bite import specs
+
+    good = tmp_path / "logged.csv"
+    save_logged(good, data())
+    base = dict(name="logged", path=str(good))
+    specs.env_spec(ConfigDict(base), (2,), 6, 6)  # fits
+    with pytest.raises(ValueError, match="no such file"):
+        specs.env_spec(ConfigDict(dict(base, path=str(tmp_path / "x.csv"))), (2,), 6, 6)
+    with pytest.raises(ValueError, match="not dim=3"):
+        specs.env_spec(ConfigDict(base), (2, 3), 6, 6)
+    with pytest.raises(ValueError, match="exceeds the 6 logged rows"):
+        specs.env_spec(ConfigDict(base), (2,), 6, 7)
+    with pytest.raises(ValueError, match="imputation"):
+        specs.env_spec(ConfigDict(dict(base, imputation="ips")), (2,), 6, 6)
+    with pytest.raises(ValueError, match=r"unknown field\(s\) \['pth'\]"):
+        specs.env_spec(ConfigDict(dict(name="logged", pth="x")), (2,), 6, 6)

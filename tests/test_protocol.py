@@ -6,10 +6,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mjx_bite import protocol
+from mjx_bite import protocol, specs
+from mjx_bite.analysis.plots import plot_action_counts
 from mjx_bite.commands import protocol as command
 from mjx_bite.configs_loader import load_config_file
 from mjx_bite.constants import ACTION_NAMES
+from mjx_bite.envs.table import warm_start_prior
 from mjx_bite.protocol import Learner
 
 NAMES = ("apple", "banana_unripe", "banana_ripe", "carrot")
@@ -82,7 +84,7 @@ def test_bad_inputs():
 def test_protocol_runs_and_metrics_follow_the_table(tmp_path, key):
     features, success, valid, food = small_table()
     params = protocol.protocol_params(features, success, valid, food, NAMES)
-    prior = protocol.warm_start_prior(key, params, food == 0, rows_per_instance=4)
+    prior = warm_start_prior(key, params, food == 0, rows_per_instance=4)
     learners = protocol.LEARNERS
     record = protocol.run_protocol(params, 4, learners, 1.0, 6, prior=prior)
     assert record.actions.shape == (3, 6, 64) and record.optimal.shape == (3, 6, 64)
@@ -108,7 +110,7 @@ def test_protocol_runs_and_metrics_follow_the_table(tmp_path, key):
     assert rows[0]["first_ta_median"] <= 10
     png = tmp_path / "counts.png"
     labels = [protocol.learner_label(lr) for lr in learners]
-    protocol.plot_action_counts(png, record.actions, labels, protocol.PHASES)
+    plot_action_counts(png, record.actions, labels, protocol.PHASES)
     assert png.stat().st_size > 1000
 
 
@@ -116,7 +118,7 @@ def test_warm_start_prior_needs_seen_instances(key):
     features, success, valid, food = small_table()
     params = protocol.protocol_params(features, success, valid, food, NAMES)
     with pytest.raises(ValueError, match="seen"):
-        protocol.warm_start_prior(key, params, np.zeros(12, bool))
+        warm_start_prior(key, params, np.zeros(12, bool))
 
 
 def test_prior_beliefs_match_a_direct_ridge_fit():
@@ -193,8 +195,8 @@ def test_config_loads_with_nested_sim_and_featurizer():
     assert cfg.reg == 100.0 and cfg.dim == 128 and cfg.num_seeds == 1000
     assert "num_instances" in cfg.sim and "dims" in cfg.featurizer
     assert "sim" not in cfg.featurizer
-    s = command.typed(cfg)
-    assert s["phases"] == protocol.PHASES and s["learners"] == protocol.LEARNERS
+    s = specs.protocol_spec(cfg)
+    assert s.phases == protocol.PHASES and s.learners == protocol.LEARNERS
 
 
 def test_command_writes_summary_and_plot(tmp_path):
@@ -204,8 +206,7 @@ def test_command_writes_summary_and_plot(tmp_path):
     ctx = FakeContexts(
         features[order], order, (food == 0)[order], np.full(12, "isolated")
     )
-    flags = dict(outcome_table=table, contexts=ctx)
-    command.run(small_config(), tmp_path, tmp_path / "cache", flags)
+    command.run(small_config(), tmp_path, tmp_path / "cache", table, ctx)
     summary = pd.read_csv(tmp_path / "protocol_summary.csv")
     assert list(summary.columns) == list(protocol.SUMMARY_COLUMNS)
     assert len(summary) == 3 and (summary.num_seeds == 3).all()
@@ -220,8 +221,8 @@ def test_command_writes_summary_and_plot(tmp_path):
 
 def test_command_rejects_bad_config_before_compute(tmp_path):
     with pytest.raises(ValueError, match="dim=5 is not a featurizer width"):
-        command.typed(small_config(dim=5))
+        specs.protocol_spec(small_config(dim=5))
     features, success, valid, food = small_table()
     table = FakeTable(success, valid, food, ("apple", "durian", "kiwi", "carrot"))
     with pytest.raises(ValueError, match="lacks"):
-        command.run(small_config(), tmp_path, None, dict(outcome_table=table))
+        command.run(small_config(), tmp_path, None, table)

@@ -1,9 +1,10 @@
-"""Regret-curve figures (matplotlib only)."""
+"""Figures: regret curves, the protocol's action counts (matplotlib only)."""
 
 from __future__ import annotations
 
 import io
 import os
+from collections.abc import Sequence
 
 import matplotlib
 
@@ -12,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from mjx_bite.constants import ACTION_NAMES  # noqa: E402
 from mjx_bite.io import atomic_write_bytes  # noqa: E402
 
 
@@ -92,3 +94,52 @@ def plot_ope_study(df: pd.DataFrame) -> bytes:
     fig.savefig(buf, format="png", dpi=120)
     plt.close(fig)
     return buf.getvalue()
+
+
+def plot_action_counts(
+    path: str | os.PathLike,
+    actions: np.ndarray,
+    labels: Sequence[str],
+    phases: Sequence[tuple[str, int]],
+    num_arms: int = 6,
+) -> None:
+    """Cumulative action counts per attempt, median and 10-90% band over seeds.
+
+    One panel per learner; colour = pitch (VS, TV, TA), line style = roll (0, 90).
+
+    Args:
+      path: PNG to write (atomically).
+      actions: [G, S, T] int recorded actions.
+      labels: G panel titles.
+      phases: the schedule, drawn as vertical lines.
+      num_arms: K.
+    """
+    actions = np.asarray(actions)
+    num_panels, _, horizon = actions.shape
+    attempts = np.arange(1, horizon + 1)
+    colours = ("tab:blue", "tab:orange", "tab:green")
+    fig, axes = plt.subplots(
+        1, num_panels, figsize=(4.2 * num_panels, 3.6), dpi=120, squeeze=False,
+        sharey=True,
+    )  # fmt: skip
+    for ax, acts, label in zip(axes[0], actions, labels, strict=True):
+        for a in range(num_arms):
+            cum = np.cumsum(acts == a, axis=1)  # [S, T]
+            lo, med, hi = np.percentile(cum, [10, 50, 90], axis=0)
+            colour = colours[(a // 2) % len(colours)]
+            name = ACTION_NAMES[a] if a < len(ACTION_NAMES) else f"a{a}"
+            ax.plot(attempts, med, "-" if a % 2 == 0 else "--", color=colour,
+                    label=name, lw=1.5)  # fmt: skip
+            ax.fill_between(attempts, lo, hi, color=colour, alpha=0.12, lw=0)
+        for end in np.cumsum([n for _, n in phases])[:-1]:
+            ax.axvline(end + 0.5, color="0.5", lw=0.8, ls=":")
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("attempt")
+    axes[0, 0].set_ylabel("cumulative count (median, 10-90%)")
+    axes[0, -1].legend(fontsize=7, loc="upper left")
+    fig.suptitle(" | ".join(f"{f} x{n}" for f, n in phases), fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())

@@ -24,65 +24,10 @@ import pathlib
 
 import numpy as np
 
+from mjx_bite import inputs, specs
 from mjx_bite.io import atomic_write_text, write_provenance
-from mjx_bite.perception import contexts, figures, pipeline, render, train
+from mjx_bite.perception import contexts, figures, pipeline
 from mjx_bite.perception.table import success_rate
-
-
-def spec_from_config(config) -> pipeline.FeaturizerSpec:
-    """Typed FeaturizerSpec from the featurizer ConfigDict."""
-    r, t = config.render, config.train
-    return pipeline.FeaturizerSpec(
-        dims=tuple(int(d) for d in config.dims),
-        unseen=tuple(str(f) for f in config.unseen),
-        test_fraction=float(config.test_fraction),
-        seed=int(config.seed),
-        render=render.RenderParams(
-            resolution=int(r.resolution),
-            crop_half_width=float(r.crop_half_width),
-            camera_height=float(r.camera_height),
-            centre_jitter=float(r.centre_jitter),
-            light_jitter=float(r.light_jitter),
-            brightness_sd=float(r.brightness_sd),
-            pixel_noise=float(r.pixel_noise),
-            depth_noise=float(r.depth_noise),
-        ),
-        train=train.TrainConfig(
-            epochs=int(t.epochs),
-            batch_size=int(t.batch_size),
-            learning_rate=float(t.learning_rate),
-            endpoint_weight=float(t.endpoint_weight),
-            food_weight=float(t.food_weight),
-            clip_norm=float(t.clip_norm),
-            val_fraction=float(t.val_fraction),
-            dropout=float(t.dropout),
-            channels=tuple(int(c) for c in t.channels),
-            hidden=int(t.hidden),
-        ),
-        render_chunk=int(config.render_chunk),
-        alternatives=bool(config.alternatives),
-    )
-
-
-def outcome_table(sim_config, cache_dir: pathlib.Path, flags: dict):
-    """The simulation's OutcomeTable: flags["outcome_table"] or the cached sim."""
-    if flags.get("outcome_table") is not None:
-        return flags["outcome_table"]
-    from mjx_bite import outcomes
-    from mjx_bite.commands import simulate
-
-    load = getattr(simulate, "load_or_simulate", None)
-    if load is not None:
-        return load(sim_config, cache_dir)
-    spec, library, params, chunk = simulate.typed(sim_config)
-    table, _, _ = outcomes.build_table(
-        spec,
-        library,
-        params,
-        chunk,
-        cache_dir=None if cache_dir is None else pathlib.Path(cache_dir),
-    )
-    return table
 
 
 def _tqdm_factory(bars: list):
@@ -138,11 +83,16 @@ def _csv_text(rows: list[dict], columns: tuple[str, ...]) -> str:
     return buf.getvalue()
 
 
-def run(config, out_dir: pathlib.Path, cache_dir: pathlib.Path, flags: dict) -> None:
-    """Runs the featurize stage (see the module docstring for the outputs)."""
+def run(config, out_dir: pathlib.Path, cache_dir: pathlib.Path, table=None) -> None:
+    """Runs the featurize stage (see the module docstring for the outputs).
+
+    table: the OutcomeTable when the caller holds it (default: config.sim's,
+    through the simulation's cache).
+    """
     out_dir = pathlib.Path(out_dir)
-    spec = spec_from_config(config)
-    table = outcome_table(config.sim, cache_dir, flags)
+    spec = specs.featurizer_spec(config)
+    if table is None:
+        table = inputs.load_or_simulate(specs.sim_spec(config.sim), cache_dir)
     pipeline.validate(spec, table)
     out_dir.mkdir(parents=True, exist_ok=True)
     bars: list = []

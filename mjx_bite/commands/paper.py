@@ -17,6 +17,7 @@ import time
 import pandas as pd
 from ml_collections import ConfigDict
 
+from mjx_bite import specs
 from mjx_bite.io import atomic_write_text, content_hash, write_provenance
 
 STAGES = ("simulate", "featurize", "sweep", "protocol", "ope")
@@ -58,13 +59,10 @@ def resolve(config: ConfigDict) -> dict[str, ConfigDict]:
 
 def validate(stages: dict[str, ConfigDict]) -> None:
     """Checks every stage's config before any compute."""
-    from mjx_bite.api import validate_sweep
-    from mjx_bite.commands import featurize, protocol, simulate
-
-    simulate.typed(stages["simulate"])
-    featurize.spec_from_config(stages["featurize"])
-    validate_sweep(stages["sweep"])
-    protocol.typed(stages["protocol"])
+    specs.sim_spec(stages["simulate"])
+    specs.featurizer_spec(stages["featurize"])
+    specs.sweep_spec(stages["sweep"])
+    specs.protocol_spec(stages["protocol"])
     dims = tuple(stages["sweep"].base.env.featurizer.dims)
     for d in stages["sweep"].axes.dim:
         if d not in dims:
@@ -73,7 +71,9 @@ def validate(stages: dict[str, ConfigDict]) -> None:
         raise ValueError("ope.sizes and ope.num_reps must be positive")
 
 
-def run(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> None:
+def run(
+    config: ConfigDict, out_dir: pathlib.Path, cache_dir, gif: bool = False
+) -> None:
     """Runs (or reuses) every stage, then writes report.md."""
     from mjx_bite.commands import featurize, protocol, simulate, sweep
 
@@ -82,11 +82,11 @@ def run(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> No
     out_dir = pathlib.Path(out_dir)
     write_provenance(out_dir, config)
     runners = dict(
-        simulate=simulate.run,
-        featurize=featurize.run,
-        sweep=sweep.run,
-        protocol=protocol.run,
-        ope=_run_ope,
+        simulate=lambda cfg, d: simulate.run(cfg, d, cache_dir, gif=gif),
+        featurize=lambda cfg, d: featurize.run(cfg, d, cache_dir),
+        sweep=lambda cfg, d: sweep.run(cfg, d, cache_dir),
+        protocol=lambda cfg, d: protocol.run(cfg, d, cache_dir),
+        ope=lambda cfg, d: _run_ope(cfg, d, out_dir / "simulate"),
     )
     timings = {}
     for name in STAGES:
@@ -99,8 +99,7 @@ def run(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> No
             continue
         print(f"[paper] {name} ...", flush=True)
         start = time.perf_counter()
-        stage_flags = dict(flags, outcome_dir=out_dir / "simulate")
-        runners[name](stages[name], stage_dir, cache_dir, stage_flags)
+        runners[name](stages[name], stage_dir)
         timings[name] = time.perf_counter() - start
         atomic_write_text(
             marker, json.dumps({"hash": digest, "seconds": timings[name]})
@@ -109,12 +108,11 @@ def run(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> No
     print(f"[paper] wrote {out_dir}/report.md")
 
 
-def _run_ope(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> None:
+def _run_ope(config: ConfigDict, out_dir: pathlib.Path, outcome_dir) -> None:
     """DM / IPS / DR bias and variance against the simulator's ground truth."""
-    del cache_dir
     from mjx_bite import ope_study
 
-    table = pathlib.Path(flags["outcome_dir"]) / "outcome_table.npz"
+    table = pathlib.Path(outcome_dir) / "outcome_table.npz"
     mean_loss, food = ope_study.outcome_truth(table)
     ope_study.run_study(
         mean_loss,

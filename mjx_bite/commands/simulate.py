@@ -9,85 +9,10 @@ import jax
 import numpy as np
 from ml_collections import ConfigDict
 
-from mjx_bite import outcomes
+from mjx_bite import inputs, outcomes, specs
 from mjx_bite.io import write_provenance
 
 log = logging.getLogger(__name__)
-
-
-def typed(config: ConfigDict):
-    """ConfigDict -> (TableSpec, library, SimParams, chunk_size)."""
-    from mjx_bite import sim
-    from mjx_bite.sim import scene as scene_lib
-    from mjx_bite.sim import skewer
-
-    if config.mode not in sim.FORK_MODES:
-        raise ValueError(f"mode must be one of {sim.FORK_MODES}, got {config.mode!r}")
-    if int(config.chunk_size) < 1:
-        raise ValueError("chunk_size must be >= 1")
-    library = sim.make_library(config.library.to_dict())
-    spec = outcomes.TableSpec(
-        scene=sim.SceneSpec(
-            mode=config.mode,
-            dt=float(config.dt),
-            iterations=int(config.iterations),
-            ls_iterations=int(config.ls_iterations),
-        ),
-        foods=tuple(config.foods),
-        backgrounds=tuple(config.backgrounds),
-        num_instances=int(config.num_instances),
-        num_seeds=int(config.num_seeds),
-        seed=int(config.seed),
-        split_shapes=bool(config.get("split_shapes", False)),
-    )
-    params = skewer.SimParams(
-        backgrounds=scene_lib.background_arrays(background_physics(config)),
-        tip_resistance=skewer.check_tip_resistance(
-            config.get("tip_resistance", "axial")
-        ),
-    )
-    return spec, library, params, int(config.chunk_size)
-
-
-def background_physics(config: ConfigDict) -> dict:
-    """The config's per-background contact physics (library default if absent)."""
-    from mjx_bite.sim import scene as scene_lib
-
-    entries = config.get("background_physics")
-    if entries is None:
-        return scene_lib.DEFAULT_BACKGROUNDS
-    return scene_lib.make_backgrounds(entries.to_dict())
-
-
-def load_or_simulate(config: ConfigDict, cache_dir) -> outcomes.OutcomeTable:
-    """The OutcomeTable of a sim config: from the cache, or simulated (and cached)."""
-    spec, library, params, chunk = typed(config)
-    cache = None if cache_dir is None else pathlib.Path(cache_dir)
-    table, _, _ = outcomes.build_table(
-        spec,
-        library,
-        params,
-        chunk,
-        cache_dir=cache,
-        progress_factory=_tqdm_factory(f"simulate ({spec.scene.mode})"),
-    )
-    return table
-
-
-def _tqdm_factory(desc: str):
-    from tqdm.auto import tqdm
-
-    def make(total: int):
-        bar = tqdm(total=total, desc=desc, unit="chunk")
-
-        def update(done: int) -> None:
-            bar.update(done - bar.n)
-            if done >= total:
-                bar.close()
-
-        return update
-
-    return make
 
 
 def write_gif(path: pathlib.Path, spec, library, params, food: str, seed: int = 0):
@@ -118,20 +43,16 @@ def write_gif(path: pathlib.Path, spec, library, params, food: str, seed: int = 
     return atomic_write_bytes(path, data)
 
 
-def run(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> None:
+def run(
+    config: ConfigDict, out_dir: pathlib.Path, cache_dir, gif: bool = False
+) -> None:
     """Simulates the configured table; writes the CSV, the table and provenance."""
-    spec, library, params, chunk = typed(config)
+    sim = specs.sim_spec(config)
+    spec, library, params = sim.table, sim.library, sim.params
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_provenance(out_dir, config)
-    table, digest, hit = outcomes.build_table(
-        spec,
-        library,
-        params,
-        chunk,
-        cache_dir=pathlib.Path(cache_dir),
-        progress_factory=_tqdm_factory(f"simulate ({spec.scene.mode})"),
-    )
+    table, digest, hit = inputs.outcome_table(sim, cache_dir)
     outcomes.write_csv(out_dir / "skewer_outcomes.csv", table)
     outcomes.save_table(out_dir / "outcome_table.npz", table)
     num_nan = int((~table.valid).sum())
@@ -145,7 +66,7 @@ def run(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> No
     log.info(message)
     print(message)
     print(f"wrote {out_dir}/skewer_outcomes.csv and outcome_table.npz")
-    if flags.get("gif"):
+    if gif:
         food = "banana_ripe" if "banana_ripe" in spec.foods else spec.foods[0]
         path = write_gif(out_dir / "skewer.gif", spec, library, params, food)
         print(f"wrote {path}")

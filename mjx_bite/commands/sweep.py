@@ -9,9 +9,8 @@ from ml_collections import ConfigDict
 from mjx_bite.analysis.tables import SHORT_COLUMNS, to_markdown
 
 
-def run(config: ConfigDict, out_dir: pathlib.Path, cache_dir, flags: dict) -> None:
+def run(config: ConfigDict, out_dir: pathlib.Path, cache_dir) -> None:
     """Runs the sweep and prints the summary table."""
-    del flags
     from mjx_bite.api import execute_sweep
 
     summary = execute_sweep(config, out_dir, cache_dir)

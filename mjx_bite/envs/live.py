@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_bite.envs import table as table_env
 from mjx_bite.envs.table import TableParams, make_table_env
 from mjx_bite.run import Env, Round
 
@@ -116,38 +117,56 @@ def make_live_env(attempt: Callable, dim: int, num_arms: int = 6) -> Env:
     return Env(num_arms, dim, reset, observe, loss, context_pool)
 
 
-def build_live(
-    env_cfg: Any, dim: int, num_arms: int, cache_dir
-) -> tuple[Env, LiveParams, Any]:
-    """ENV_BUILDERS entry "live": the "table" entry's env, executed live.
+class LiveSpec(NamedTuple):
+    """Fields of the registered "live" environment: the table env's, plus noise."""
 
-    env_cfg: the fields of env.build_table (sim, featurizer, phases, show,
-    warm_start, seed) plus optional noise ("table" or "fresh", default "table").
+    sim: Any = None  # inputs.SimSpec
+    featurizer: Any = None  # FeaturizerSpec
+    phases: tuple | None = None
+    show: str = "all"
+    seed: int = 0
+    noise: str = "table"  # "table" or "fresh" (see the module docstring)
+
+
+def _table_spec(spec: LiveSpec) -> table_env.TableEnvSpec:
+    return table_env.TableEnvSpec(*spec[: len(table_env.TableEnvSpec._fields)])
+
+
+def validate(spec: LiveSpec, dims, num_arms: int, horizon: int) -> None:
+    """The table env's checks, then the noise mode (before any simulation)."""
+    table_env.validate(_table_spec(spec), dims, num_arms, horizon)
+    if spec.noise not in NOISE_MODES:
+        raise ValueError(f"env.noise must be one of {NOISE_MODES}, got {spec.noise!r}")
+
+
+def make(
+    spec: LiveSpec, dim: int, *, num_arms: int = 6, cache_dir=None, **kwargs
+) -> tuple[Env, LiveParams, Any]:
+    """(Env, LiveParams, Prior or None): the table env's, executed live.
+
     The outcome table is still built (or read from the cache): the contexts,
     the expected losses behind regret and the warm-start prior come from it.
-
-    Returns:
-      (Env, LiveParams, Prior or None).
     """
     from mjx_bite import outcomes
-    from mjx_bite.commands import simulate
-    from mjx_bite.envs.table import build_table
     from mjx_bite.sim import scene as scene_lib
     from mjx_bite.sim import skewer
 
-    noise = str(env_cfg.get("noise", "table"))
-    if noise not in NOISE_MODES:  # before the table is simulated
-        raise ValueError(f"env.noise must be one of {NOISE_MODES}, got {noise!r}")
-    spec, library, sim_params, _ = simulate.typed(env_cfg.sim)
-    _, table, prior = build_table(env_cfg, dim, num_arms, cache_dir)
-    instances, _ = outcomes.table_instances(spec, library)
-    missing = outcomes.missing_shapes(spec.scene, instances)
+    if spec.noise not in NOISE_MODES:  # before the table is simulated
+        raise ValueError(f"env.noise must be one of {NOISE_MODES}, got {spec.noise!r}")
+    sim = spec.sim
+    _, table, prior = table_env.make(
+        _table_spec(spec), dim, num_arms=num_arms, cache_dir=cache_dir, **kwargs
+    )
+    instances, _ = outcomes.table_instances(sim.table, sim.library)
+    missing = outcomes.missing_shapes(sim.table.scene, instances)
     if missing:  # one learner batch mixes foods, so one scene must carry them all
         raise ValueError(
             f"the live env needs a scene with every shape class; sim.scene carries "
-            f"{spec.scene.shapes}, the foods also need {missing}"
+            f"{sim.table.scene.shapes}, the foods also need {missing}"
         )
-    scn = scene_lib.make_scene(spec.scene)
-    attempt = skewer.make_attempt(scn, sim_params)
-    params = live_params(table, instances, outcomes.table_noise_key(spec), noise)
+    scn = scene_lib.make_scene(sim.table.scene)
+    attempt = skewer.make_attempt(scn, sim.params)
+    params = live_params(
+        table, instances, outcomes.table_noise_key(sim.table), spec.noise
+    )
     return make_live_env(attempt, dim, num_arms), params, prior

@@ -76,3 +76,33 @@ def synthetic_env(dim: int, num_arms: int, pool_size: int) -> Env:
         return np.asarray(params.pool)
 
     return Env(num_arms, dim, reset, observe, loss, context_pool)
+
+
+class SyntheticSpec(NamedTuple):
+    """Fields of the registered "synthetic" environment (configs/bandit.py env)."""
+
+    seed: int = 0  # key of the pool and the arm weights
+    pool_size: int = 512  # P distinct contexts
+    scale: float = 4.0  # logit scale of the arms' failure probabilities
+
+
+def validate(spec: SyntheticSpec, dims, num_arms: int, horizon: int) -> None:
+    """ValueError naming a bad field of the synthetic environment."""
+    del dims, num_arms, horizon
+    if spec.pool_size < 1:
+        raise ValueError(f"env.pool_size must be >= 1, got {spec.pool_size}")
+    if not (np.isfinite(spec.scale) and spec.scale > 0):
+        raise ValueError(f"env.scale must be a positive number, got {spec.scale}")
+
+
+def make(spec: SyntheticSpec, dim: int, *, num_arms: int = 6, **unused):
+    """(Env, SyntheticParams, None): the pool and weights from key(spec.seed)."""
+    del unused  # cache_dir, horizon, warm_start: nothing cached, no prior
+    env, params = make_synthetic(
+        jax.random.key(int(spec.seed)),
+        dim,
+        num_arms,
+        pool_size=int(spec.pool_size),
+        scale=float(spec.scale),
+    )
+    return env, params, None

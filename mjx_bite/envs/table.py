@@ -1,4 +1,4 @@
-"""Bandit environments over a simulated outcome table or a logged dataset.
+"""The table environment: rounds over a simulated outcome table and its contexts.
 
 These sit above the bandit core: they may know about outcome tables and contexts,
 the core only sees the Env functions and a params pytree.
@@ -7,7 +7,6 @@ the core only sees the Env functions and a params pytree.
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
@@ -15,12 +14,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_bite.imputation import impute_dm, impute_dr
+from mjx_bite import bandits
+from mjx_bite.bandits.base import Prior
 from mjx_bite.linear_fit import ridge_predict
-from mjx_bite.logged import LoggedData, check_logged
 from mjx_bite.run import Env, Round
 
-IMPUTATIONS = ("dr", "dm")
 log = logging.getLogger(__name__)
 
 
@@ -227,154 +225,117 @@ def make_table_env(dim: int, num_arms: int = 6) -> Env:
     return Env(num_arms, dim, reset, observe, loss, context_pool)
 
 
-class LoggedParams(NamedTuple):
-    """Arrays of a LoggedEnv. n logged rows, K arms, d context width."""
+def warm_start_prior(
+    key: jax.Array, params: TableParams, seen: np.ndarray, rows_per_instance: int = 1
+) -> Prior:
+    """Ridge statistics of uniformly logged attempts on seen-food instances.
 
-    features: jax.Array  # [n, d] float32 context of each row
-    imputed: jax.Array  # [n, K] float32 imputed full loss vector of each row
-    food: jax.Array  # [n] int32 food index of each row (index into sorted names)
-
-
-def logged_params(
-    data: LoggedData, imputation: str = "dr", num_arms: int = 6
-) -> LoggedParams:
-    """Imputes a full loss vector per logged row, as the published simulator did.
+    Each seen instance gets `rows_per_instance` attempts with a uniform action and
+    the simulated outcome of a uniformly drawn valid noise seed (p = 1/K).
 
     Args:
-      data: a logged dataset of n rows (validated with `check_logged`).
-      imputation: "dr" (doubly robust, the published simulator) or "dm" (per-food
-        direct method).
-      num_arms: K.
+      key: typed PRNG key.
+      params: the table env's params.
+      seen: [N] bool instances of previously seen foods.
+      rows_per_instance: logged attempts per seen instance.
 
     Returns:
-      LoggedParams; mean_loss and the realised loss of a round are both the imputed
-      vector, so pseudo-regret is measured against the imputed best action.
+      Prior for the learners (bias feature included).
     """
-    if imputation not in IMPUTATIONS:
-        raise ValueError(f"imputation must be one of {IMPUTATIONS}, got {imputation!r}")
-    data = check_logged(data, num_arms=num_arms)
-    impute = impute_dr if imputation == "dr" else impute_dm
-    vectors = impute(data, num_arms=num_arms)
-    _, food_id = np.unique(data.food, return_inverse=True)
-    return LoggedParams(
-        jnp.asarray(data.x, jnp.float32),
-        jnp.asarray(vectors, jnp.float32),
-        jnp.asarray(food_id, jnp.int32),
+    seen = np.asarray(seen, bool)
+    if seen.shape != (params.features.shape[0],) or not seen.any():
+        raise ValueError(
+            f"seen must be [N={params.features.shape[0]}] bool with some True"
+        )
+    usable = seen & usable_instances(params.valid)
+    inst = np.repeat(np.flatnonzero(usable), int(rows_per_instance)).astype(np.int32)
+    num_arms = params.success.shape[1]
+
+    def one(key, i):
+        key_action, key_seed = jax.random.split(key)
+        action = jax.random.randint(key_action, (), 0, num_arms, jnp.int32)
+        valid = params.valid[i, action]
+        s = jax.random.categorical(key_seed, jnp.where(valid, 0.0, -jnp.inf))
+        return action, 1.0 - params.success[i, action, s].astype(jnp.float32)
+
+    keys = jax.random.split(key, inst.size)
+    action, loss = jax.device_get(jax.jit(jax.vmap(one))(keys, jnp.asarray(inst)))
+    return bandits.prior_from_data(
+        np.asarray(params.features)[inst],
+        np.asarray(action),
+        np.asarray(loss),
+        np.full(inst.size, 1.0 / num_arms),
+        num_arms=num_arms,
     )
 
 
-def make_logged_env(dim: int, num_arms: int = 6, horizon: int | None = None) -> Env:
-    """Replays logged rows without replacement: one permutation per run.
+class TableEnvSpec(NamedTuple):
+    """Fields of the registered "table" environment."""
 
-    reset draws a permutation of the n rows from its key; round t shows row perm[t],
-    its context and imputed loss vector; the loss of the chosen action is its
-    imputed entry (deterministic given the row).
-
-    Args:
-      dim: context width d (must equal the data's).
-      num_arms: K.
-      horizon: the run's T; when given, reset checks T <= n while tracing (a clear
-        ValueError before compile). Without it rows repeat cyclically after n rounds.
-
-    Returns:
-      An Env whose state is the permutation [n] int32.
-    """
-
-    def reset(key, params: LoggedParams):
-        n, d = params.features.shape
-        k = params.imputed.shape[1]
-        if d != dim or k != num_arms:
-            raise ValueError(
-                f"logged data has d={d}, K={k} but the env was made with "
-                f"d={dim}, K={num_arms}"
-            )
-        if horizon is not None and horizon > n:
-            raise ValueError(
-                f"horizon {horizon} exceeds the {n} logged rows (rows are drawn "
-                "without replacement)"
-            )
-        return jax.random.permutation(key, n).astype(jnp.int32)
-
-    def observe(key, params: LoggedParams, perm, t):
-        del key
-        row = perm[t % perm.shape[0]]
-        return Round(params.features[row], params.imputed[row], row, index=row)
-
-    def loss(key, params: LoggedParams, perm, rnd: Round, action):
-        del key, perm
-        return params.imputed[rnd.info, action]
-
-    def context_pool(params: LoggedParams):
-        return np.asarray(params.features)
-
-    return Env(num_arms, dim, reset, observe, loss, context_pool)
+    sim: Any = None  # inputs.SimSpec of the outcome table (configs/sim.py)
+    featurizer: Any = None  # FeaturizerSpec of the contexts (configs/featurizer.py)
+    # [(food or foods, rounds), ...]; None: one phase over every food
+    phases: tuple | None = None
+    show: str = "all"  # instances the schedule may show: "all" or "unseen"
+    seed: int = 0  # key of the warm start's logged attempts
 
 
-def build_logged(
-    env_cfg: Any, dim: int, num_arms: int, cache_dir, horizon: int | None = None
-) -> tuple[Env, LoggedParams, None]:
-    """ENV_BUILDERS entry "logged": env_cfg.path (.csv/.npz), env_cfg.imputation.
-
-    env_cfg may also carry `horizon` (checked against the number of rows).
-    """
-    del cache_dir
-    from mjx_bite.logged import load_logged
-
-    path = os.path.expanduser(str(env_cfg.path))
-    data = load_logged(path, num_arms=num_arms)
-    params = logged_params(data, str(env_cfg.get("imputation", "dr")), num_arms)
-    horizon = horizon if horizon is not None else env_cfg.get("horizon", None)
-    n = int(params.features.shape[0])
-    if horizon is not None and int(horizon) > n:
-        raise ValueError(
-            f"{path}: horizon {int(horizon)} exceeds the {n} logged rows (rows are "
-            "drawn without replacement)"
-        )
-    if int(params.features.shape[1]) != dim:
-        raise ValueError(
-            f"{path}: logged contexts have d={int(params.features.shape[1])}, "
-            f"but dim={dim} was asked for"
-        )
-    env = make_logged_env(dim, num_arms, None if horizon is None else int(horizon))
-    return env, params, None
+SHOW = ("all", "unseen")
 
 
-def build_table(
-    env_cfg: Any, dim: int, num_arms: int, cache_dir
-) -> tuple[Env, TableParams, Any]:
-    """ENV_BUILDERS entry "table": simulated outcome table + contexts of width d.
-
-    env_cfg fields: sim (configs/sim.py), featurizer (configs/featurizer.py),
-    optional phases [(food or foods, rounds), ...] (default: one phase over every
-    food), optional show ("all" or "unseen": instances the schedule may show,
-    default "all"), optional warm_start (default True: a prior from one uniformly
-    logged attempt per seen-food instance, seed env_cfg.get("seed", 0)).
-
-    Returns:
-      (Env, TableParams, Prior or None).
-    """
-    from mjx_bite.commands import protocol as command
-    from mjx_bite.protocol import warm_start_prior
-
+def validate(spec: TableEnvSpec, dims, num_arms: int, horizon: int) -> None:
+    """ValueError naming a bad field of the table environment."""
+    del horizon  # phases repeat cyclically
+    if spec.sim is None or spec.featurizer is None:
+        raise ValueError("env.sim and env.featurizer are required by the table env")
     if num_arms != 6:
         raise ValueError(f"the outcome table has 6 actions, got num_arms={num_arms}")
-    dims = tuple(int(d) for d in env_cfg.featurizer.dims)
-    if dim not in dims:
-        raise ValueError(f"dim={dim} is not a featurizer width; featurizer.dims={dims}")
-    show = str(env_cfg.get("show", "all"))
-    if show not in ("all", "unseen"):
-        raise ValueError(f"show must be 'all' or 'unseen', got {show!r}")
-    table = command.outcome_table(env_cfg, cache_dir, {})
-    ctx = command.context_table(env_cfg, table, dim, cache_dir, {})
+    widths = tuple(int(d) for d in spec.featurizer.dims)
+    for d in dims:
+        if d not in widths:
+            raise ValueError(
+                f"dim={d} is not a featurizer width; featurizer.dims={widths}"
+            )
+    if spec.show not in SHOW:
+        raise ValueError(f"show must be 'all' or 'unseen', got {spec.show!r}")
+
+
+def make(
+    spec: TableEnvSpec,
+    dim: int,
+    *,
+    num_arms: int = 6,
+    cache_dir=None,
+    warm_start: bool = False,
+    **unused,
+) -> tuple[Env, TableParams, Any]:
+    """(Env, TableParams, Prior or None): the cached outcome table and contexts.
+
+    With warm_start, the prior holds one uniformly logged attempt per seen-food
+    instance, keyed by spec.seed (warm_start_prior).
+    """
+    del unused  # horizon: phases repeat cyclically
+    from mjx_bite import inputs
+
+    validate(spec, (dim,), num_arms, 0)
+    table = inputs.load_or_simulate(spec.sim, cache_dir)
+    ctx = inputs.context_table(spec.featurizer, table, dim, cache_dir)
+    return from_inputs(spec, table, ctx, dim, warm_start)
+
+
+def from_inputs(
+    spec: TableEnvSpec, table, ctx, dim: int, warm_start: bool
+) -> tuple[Env, TableParams, Any]:
+    """The table env of an OutcomeTable and a ContextTable (rows in any order)."""
     order = np.argsort(np.asarray(ctx.instance))
     features = np.asarray(ctx.features, np.float32)[order]
     seen = np.asarray(ctx.seen, bool)[order]
-    phases = env_cfg.get("phases", None) or ((tuple(table.food_names), 1),)
-    allowed = ~seen if show == "unseen" else None
+    phases = spec.phases or ((tuple(table.food_names), 1),)
+    allowed = ~seen if spec.show == "unseen" else None
     schedule = make_schedule(table.food, table.food_names, phases, allowed)
     params = table_params(features, table.success, table.valid, schedule)
     prior = None
-    if bool(env_cfg.get("warm_start", True)) and seen.any():
-        key = jax.random.key(int(env_cfg.get("seed", 0)))
+    if warm_start and seen.any():
+        key = jax.random.key(int(spec.seed))
         prior = warm_start_prior(key, params, seen)
-    return make_table_env(dim, num_arms), params, prior
+    return make_table_env(dim, 6), params, prior

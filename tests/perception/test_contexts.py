@@ -190,7 +190,7 @@ def test_command_writes_files(tiny_table, tmp_path):
     cfg.render.resolution = spec.render.resolution
     cfg.train.update(dict(epochs=2, batch_size=8, channels=(4,), hidden=8))
     out = tmp_path / "out"
-    featurize.run(cfg, out, tmp_path / "cache", {"outcome_table": tiny_table})
+    featurize.run(cfg, out, tmp_path / "cache", tiny_table)
     for d in spec.dims:
         for name in (f"contexts_d{d}", f"contexts_pca_d{d}", f"contexts_randproj_d{d}"):
             ctx = contexts.load_contexts(out / f"{name}.npz")

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mjx_bite.commands import simulate
+from mjx_bite import specs
 from mjx_bite.sim import scene as scene_lib
 from tests.modules import REPO, load_module
 
@@ -14,8 +14,8 @@ def sim_config():
 
 def test_config_defaults_are_the_library_backgrounds():
     cfg = sim_config()
-    assert simulate.background_physics(cfg) == scene_lib.DEFAULT_BACKGROUNDS
-    *_, params_cfg, _ = simulate.typed(cfg)
+    assert specs.background_physics(cfg) == scene_lib.DEFAULT_BACKGROUNDS
+    *_, params_cfg, _ = specs.sim_spec(cfg)
     default = scene_lib.background_arrays()
     for name, value in params_cfg.backgrounds.items():
         np.testing.assert_array_equal(value, default[name])
@@ -26,7 +26,7 @@ def test_an_override_reaches_the_rollout_parameters():
     cfg.background_physics.lettuce.friction_scale = 2.0
     cfg.background_physics.lettuce.solref = (0.005, 1.0)
     cfg.background_physics.isolated.give = 0.002
-    _, _, params, _ = simulate.typed(cfg)
+    _, _, params, _ = specs.sim_spec(cfg)
     lettuce = scene_lib.BACKGROUNDS.index("lettuce")
     isolated = scene_lib.BACKGROUNDS.index("isolated")
     assert params.backgrounds["friction_scale"][lettuce] == 2.0

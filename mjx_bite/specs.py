@@ -1,0 +1,294 @@
+"""Configs -> typed, validated specs: the one place that reads ConfigDicts.
+
+Each function raises ValueError naming the bad field before any compute; the
+library below takes only the NamedTuples built here.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from mjx_bite import bandits, envs
+from mjx_bite.constants import BACKGROUNDS
+from mjx_bite.inputs import SimSpec
+
+
+def _typed_like(default: Any, value: Any) -> Any:
+    """value converted to the type of a NamedTuple field's default."""
+    if isinstance(default, bool):
+        return bool(value)
+    if isinstance(default, int | float | str):
+        return type(default)(value)
+    if isinstance(default, tuple) and default:
+        return tuple(_typed_like(default[0], v) for v in value)
+    if isinstance(default, tuple):
+        return tuple(value)
+    return value
+
+
+def fill(spec_type: type, cfg: Any, where: str, nested: dict | None = None) -> Any:
+    """A spec_type NamedTuple from the fields of cfg (defaults where absent).
+
+    Args:
+      spec_type: NamedTuple class whose defaults are the default config.
+      cfg: ConfigDict (or mapping) of fields; a key spec_type lacks is an error.
+      where: the config path, for error messages (e.g. "env").
+      nested: field -> builder(cfg[field]) for fields holding a spec of their own.
+    """
+    nested = nested or {}
+    unknown = sorted(set(cfg.keys()) - set(spec_type._fields))
+    if unknown:
+        raise ValueError(
+            f"{where}: unknown field(s) {unknown}; {where} has {spec_type._fields}"
+        )
+    values = {}
+    for name in spec_type._fields:
+        if name not in cfg:
+            continue
+        if name in nested:
+            values[name] = nested[name](cfg[name])
+        else:
+            values[name] = _typed_like(spec_type._field_defaults.get(name), cfg[name])
+    return spec_type(**values)
+
+
+def background_physics(config: Any) -> dict:
+    """The config's per-background contact physics (library default if absent)."""
+    from mjx_bite.sim import scene as scene_lib
+
+    entries = config.get("background_physics")
+    if entries is None:
+        return scene_lib.DEFAULT_BACKGROUNDS
+    return scene_lib.make_backgrounds(entries.to_dict())
+
+
+def sim_spec(config: Any) -> SimSpec:
+    """Sim ConfigDict (configs/sim.py) -> SimSpec (TableSpec, library, SimParams)."""
+    from mjx_bite import outcomes, sim
+    from mjx_bite.sim import scene as scene_lib
+    from mjx_bite.sim import skewer
+
+    if config.mode not in sim.FORK_MODES:
+        raise ValueError(f"mode must be one of {sim.FORK_MODES}, got {config.mode!r}")
+    if int(config.chunk_size) < 1:
+        raise ValueError("chunk_size must be >= 1")
+    library = sim.make_library(config.library.to_dict())
+    spec = outcomes.TableSpec(
+        scene=sim.SceneSpec(
+            mode=config.mode,
+            dt=float(config.dt),
+            iterations=int(config.iterations),
+            ls_iterations=int(config.ls_iterations),
+        ),
+        foods=tuple(config.foods),
+        backgrounds=tuple(config.backgrounds),
+        num_instances=int(config.num_instances),
+        num_seeds=int(config.num_seeds),
+        seed=int(config.seed),
+        split_shapes=bool(config.get("split_shapes", False)),
+    )
+    params = skewer.SimParams(
+        backgrounds=scene_lib.background_arrays(background_physics(config)),
+        tip_resistance=skewer.check_tip_resistance(
+            config.get("tip_resistance", "axial")
+        ),
+    )
+    return SimSpec(spec, library, params, int(config.chunk_size))
+
+
+def featurizer_spec(config: Any):
+    """Featurizer ConfigDict (configs/featurizer.py) -> FeaturizerSpec."""
+    from mjx_bite.perception import pipeline, render, train
+
+    return pipeline.FeaturizerSpec(
+        dims=tuple(int(d) for d in config.dims),
+        unseen=tuple(str(f) for f in config.unseen),
+        test_fraction=float(config.test_fraction),
+        seed=int(config.seed),
+        render=fill(render.RenderParams, config.render, "featurizer.render"),
+        train=fill(train.TrainConfig, config.train, "featurizer.train"),
+        render_chunk=int(config.render_chunk),
+        alternatives=bool(config.alternatives),
+    )
+
+
+def check_dims(dims: tuple[int, ...], widths: tuple[int, ...], where: str) -> None:
+    """Every d of dims is a featurizer width (a trained network exists for it)."""
+    for d in dims:
+        if d not in widths:
+            raise ValueError(f"{where}: dim={d} is not a featurizer width {widths}")
+
+
+class ProtocolSpec(NamedTuple):
+    """Typed settings of the robot protocol (configs/protocol.py)."""
+
+    phases: tuple  # 4 x (food, attempts)
+    learners: tuple  # protocol.Learner settings
+    dim: int
+    reg: float
+    num_seeds: int
+    seed: int
+    backgrounds: tuple[str, ...]
+    warm_start: bool
+    prior_rows: int
+    memory_budget: int | None
+    sim: SimSpec | None = None
+    featurizer: Any = None  # FeaturizerSpec or None
+
+
+def protocol_spec(config: Any) -> ProtocolSpec:
+    """Protocol ConfigDict -> ProtocolSpec; raises ValueError before compute."""
+    from mjx_bite import protocol
+
+    phases = protocol.check_phases([(str(f), int(n)) for f, n in config.phases])
+    learners = tuple(
+        protocol.Learner(str(lr.algorithm), float(lr.alpha), float(lr.epsilon))
+        for lr in config.learners
+    )
+    if not learners:
+        raise ValueError("learners: at least one learner setting is needed")
+    dim = int(config.dim)
+    if "featurizer" in config:
+        check_dims((dim,), tuple(int(d) for d in config.featurizer.dims), "protocol")
+    bad = [b for b in config.backgrounds if b not in BACKGROUNDS]
+    if bad:
+        raise ValueError(f"backgrounds: unknown {bad}; expected {BACKGROUNDS}")
+    if int(config.num_seeds) < 1:
+        raise ValueError(f"num_seeds must be >= 1, got {config.num_seeds}")
+    if int(config.prior_rows_per_instance) < 1:
+        raise ValueError("prior_rows_per_instance must be >= 1")
+    for lr in learners:
+        check_algorithm(lr.algorithm, "learners")
+        bandits.validate_hyper(lr.alpha, float(config.reg), lr.epsilon)
+    return ProtocolSpec(
+        phases=phases,
+        learners=learners,
+        dim=dim,
+        reg=float(config.reg),
+        num_seeds=int(config.num_seeds),
+        seed=int(config.seed),
+        backgrounds=tuple(str(b) for b in config.backgrounds),
+        warm_start=bool(config.warm_start),
+        prior_rows=int(config.prior_rows_per_instance),
+        memory_budget=int(float(config.memory_budget_gb) * 1024**3) or None,
+        sim=sim_spec(config.sim) if "sim" in config else None,
+        featurizer=featurizer_spec(config.featurizer)
+        if "featurizer" in config
+        else None,
+    )
+
+
+def check_algorithm(name: str, where: str) -> None:
+    """A registered learner name, or ValueError naming the known ones."""
+    if name not in bandits.ALGORITHMS:
+        raise ValueError(
+            f"{where}: unknown algorithm {name!r}; "
+            f"choose from {sorted(bandits.ALGORITHMS)}"
+        )
+
+
+def env_spec(cfg: Any, dims: tuple[int, ...], num_arms: int, horizon: int) -> Any:
+    """The environment's typed spec from base.env, validated for every d of dims."""
+    name = str(cfg.get("name", ""))
+    entry = envs.entry(name)
+    # A field of another environment is a leftover of the config's default env
+    # (e.g. `synthetic`'s pool_size after --config.base.env.name=logged):
+    # ignored. A field that no environment has is an error (fill).
+    others = {f for e in envs.REGISTRY.values() for f in e.spec._fields}
+    fields = {
+        k: v
+        for k, v in cfg.items()
+        if k != "name" and (k in entry.spec._fields or k not in others)
+    }
+    spec = fill(
+        entry.spec,
+        fields,
+        f"env ({name})",
+        nested=dict(sim=sim_spec, featurizer=featurizer_spec),
+    )
+    entry.validate(spec, dims, num_arms, horizon)
+    return spec
+
+
+class SweepSpec(NamedTuple):
+    """Typed sweep settings (a sweeps/*.py config)."""
+
+    algorithms: tuple[str, ...]
+    axes: dict  # hyperparameter name -> values (the dim axis is `dims`)
+    dims: tuple[int, ...]
+    num_seeds: int
+    seed: int
+    horizon: int
+    num_arms: int
+    hyper: Any  # bandits.Hyper of the values an axis does not set
+    options: dict  # static learner options (factory keywords)
+    warm_start: bool  # learners start from the environment's prior
+    env_name: str
+    env: Any  # the environment's spec (envs.REGISTRY[env_name].spec)
+    chunk_size: int | None
+    memory_budget: int | None
+    num_checkpoints: int
+    plot_top: int
+
+
+def sweep_spec(cfg: Any) -> SweepSpec:
+    """Sweep ConfigDict -> SweepSpec; raises ValueError naming the first bad field."""
+    for name in cfg.algorithms:
+        check_algorithm(name, "algorithms")
+    dims = tuple(cfg.axes.get("dim", (cfg.base.dim,)))
+    for d in dims:
+        if not (isinstance(d, int) and d >= 1):
+            raise ValueError(f"dim must be a positive integer, got {d!r}")
+    if int(cfg.base.horizon) < 1:
+        raise ValueError(f"horizon must be >= 1, got {cfg.base.horizon}")
+    if int(cfg.num_seeds) < 1:
+        raise ValueError(f"num_seeds must be >= 1, got {cfg.num_seeds}")
+    hp = cfg.base.hparams
+    bandits.validate_hyper(hp.alpha, hp.reg, hp.epsilon)
+    for name in cfg.algorithms:  # static options (e.g. update_form): no tracing
+        for d in dims:
+            bandits.make_for_runner(
+                name,
+                int(cfg.base.num_arms),
+                d,
+                **_factory_options(name, cfg.base.options),
+            )
+    axes = _hyper_axes(cfg)
+    for name, values in axes.items():
+        bandits.validate_hyper(**{name: np.asarray(values, np.float64)})
+    num_arms, horizon = int(cfg.base.num_arms), int(cfg.base.horizon)
+    return SweepSpec(
+        algorithms=tuple(str(a) for a in cfg.algorithms),
+        axes=axes,
+        dims=dims,
+        num_seeds=int(cfg.num_seeds),
+        seed=int(cfg.seed),
+        horizon=horizon,
+        num_arms=num_arms,
+        hyper=bandits.Hyper(float(hp.alpha), float(hp.reg), float(hp.epsilon)),
+        options=cfg.base.options.to_dict(),
+        warm_start=bool(cfg.base.warm_start),
+        env_name=str(cfg.base.env.name),
+        env=env_spec(cfg.base.env, dims, num_arms, horizon),
+        chunk_size=int(cfg.chunk_size) or None,
+        memory_budget=int(cfg.memory_budget_gb * 1024**3) or None,
+        num_checkpoints=int(cfg.num_checkpoints),
+        plot_top=int(cfg.plot_top),
+    )
+
+
+def _hyper_axes(cfg: Any) -> dict[str, tuple]:
+    return {k: tuple(v) for k, v in cfg.axes.items() if k != "dim"}
+
+
+def _factory_options(name: str, options: Any) -> dict:
+    params = inspect.signature(bandits.ALGORITHMS[name][0]).parameters
+    return {k: v for k, v in options.items() if k in params}
+
+
+def factory_options(name: str, options: dict) -> dict:
+    """The static options of `options` that the algorithm's factory takes."""
+    return _factory_options(name, options)
