@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import logging
 import os
 import pathlib
 import platform
@@ -19,6 +20,7 @@ import numpy as np
 
 from mjx_bite.constants import VERSION as PACKAGE_VERSION
 
+log = logging.getLogger(__name__)
 _TRACKED_PACKAGES = (
     "mjx_bite",
     "jax",
@@ -69,6 +71,47 @@ def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
         return {k: f[k] for k in f.files}
 
 
+def _checksum_path(path: pathlib.Path) -> pathlib.Path:
+    return path.with_name(path.name + ".sha256")
+
+
+def _file_digest(path: pathlib.Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def write_checksum(path: str | os.PathLike) -> pathlib.Path:
+    """Records the sha256 of a cache entry beside it (PATH.sha256), atomically.
+
+    Write it after the entry: an entry without its checksum (a crash between
+    the two writes) reads as corrupt and is recomputed.
+    """
+    path = pathlib.Path(path)
+    return atomic_write_text(_checksum_path(path), _file_digest(path) + "\n")
+
+
+def verified(path: str | os.PathLike) -> bool:
+    """Whether a cache entry exists and matches its recorded checksum.
+
+    A corrupt entry (truncated, altered, or without a checksum) is reported,
+    set aside as PATH.corrupt and treated as missing, so the caller recomputes
+    it.
+    """
+    path = pathlib.Path(path)
+    if not path.exists():
+        return False
+    sidecar = _checksum_path(path)
+    try:
+        ok = sidecar.read_text().strip() == _file_digest(path)
+    except OSError:
+        ok = False
+    if not ok:
+        aside = path.with_name(path.name + ".corrupt")
+        log.warning("corrupt cache entry %s: set aside as %s, recomputing", path, aside)
+        os.replace(path, aside)
+        sidecar.unlink(missing_ok=True)
+    return ok
+
+
 def cache_root(cache_dir: str | os.PathLike | None = None) -> pathlib.Path:
     """${XDG_CACHE_HOME:-~/.cache}/mjx_bite unless `cache_dir` says otherwise."""
     if cache_dir:
@@ -92,7 +135,10 @@ def _canonical(obj: Any) -> Any:
         return {"dtype": str(arr.dtype), "shape": list(arr.shape), "sha256": digest}
     if isinstance(obj, float | int | str | bool) or obj is None:
         return obj
-    return repr(obj)
+    text = repr(obj)
+    if " at 0x" in text:  # an address would make the key differ run to run
+        raise TypeError(f"a {type(obj).__name__} has no stable content hash")
+    return text
 
 
 def content_hash(obj: Any, length: int = 16) -> str:

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_bite.constants import ACTION_NAMES, BACKGROUNDS
-from mjx_bite.io import atomic_save_npz, load_npz
+from mjx_bite.io import atomic_save_npz, load_npz, verified, write_checksum
 from mjx_bite.outcome_table import (
     ARRAY_FIELDS,
     CSV_COLUMNS,
@@ -149,7 +149,7 @@ def simulate(
             if chunk_dir is None
             else pathlib.Path(chunk_dir) / f"chunk{c:05d}_of{chunk_size}.npz"
         )
-        if path is not None and path.exists():
+        if path is not None and verified(path):
             parts.append(load_npz(path))
         else:
             batch = jax.tree.map(lambda x, s=sl: x[inst_idx[s]], host)
@@ -159,6 +159,7 @@ def simulate(
             part = {k: np.asarray(v) for k, v in out._asdict().items()}
             if path is not None:
                 atomic_save_npz(path, **part)
+                write_checksum(path)
             parts.append(part)
         if progress is not None:
             progress(c + 1)
@@ -286,12 +287,9 @@ def build_table(
     lib = {f: library[f] for f in spec.foods}
     content = {
         "kind": "outcome_table",
-        "spec": spec._asdict(),
+        "spec": spec,
         "foods": lib,
-        "backgrounds": {k: np.asarray(v) for k, v in sim_params.backgrounds.items()},
-        "noise": sim_params.noise,
-        "episode_time": sim_params.episode_time,
-        "tip_resistance": sim_params.tip_resistance,
+        "params": sim_params,  # every field of SimParams, whatever it holds
         # the scene itself and the revision of the tine/rollout/sampling code
         "xml": scene_lib.build_xml(spec.scene),
         "model_revision": skewer.MODEL_REVISION,
@@ -300,7 +298,7 @@ def build_table(
     path = None
     if cache_dir is not None:
         path = pathlib.Path(cache_dir) / "outcomes" / f"table_{digest}.npz"
-        if path.exists():
+        if verified(path):
             return load_table(path), digest, True
     instances, names = table_instances(spec, library)
     f_idx = np.asarray(instances.food)
@@ -348,8 +346,9 @@ def build_table(
     table = _merge([(rows, t) for rows, t, _ in parts], f_idx.size)
     if path is not None:
         save_table(path, table)
+        write_checksum(path)
         for _, _, chunk_dir in parts:
-            for p in sorted(chunk_dir.glob("chunk*.npz")):
+            for p in sorted(chunk_dir.glob("chunk*")):  # with checksums
                 p.unlink()
             chunk_dir.rmdir()
     return table, digest, False

@@ -23,7 +23,13 @@ import numpy as np
 from mjx_bite import bandits
 from mjx_bite.bandits import pooled
 from mjx_bite.bandits.base import Bandit, Hyper, Prior
-from mjx_bite.io import atomic_save_npz, content_hash, load_npz
+from mjx_bite.io import (
+    atomic_save_npz,
+    content_hash,
+    load_npz,
+    verified,
+    write_checksum,
+)
 from mjx_bite.run import Env, Metrics, make_run
 from mjx_bite.sharding import BatchMesh
 
@@ -300,6 +306,7 @@ def run_grid(
                 chunk=chunk,
                 base_seed=base_seed,
                 refresh_every=refresh_every,
+                record=record,
                 hyper=grid.hyper,
                 seed=grid.seed,
                 params=env_params,
@@ -309,7 +316,7 @@ def run_grid(
     pieces = []
     for c in _progress(range(num_chunks), progress, f"{bandit.name} d={bandit.dim}"):
         path = resume_dir / f"{tag}_chunk{c:05d}.npz" if tag else None
-        if path is not None and path.exists():
+        if path is not None and verified(path):
             pieces.append(_metrics_from_npz(load_npz(path)))
             continue
         idx = chunk_rows[c]  # the last chunk is padded with copies of the last one
@@ -334,6 +341,7 @@ def run_grid(
             atomic_save_npz(
                 path, **{k: v for k, v in out._asdict().items() if v is not None}
             )
+            write_checksum(path)
         pieces.append(out)
     stacked = Metrics(
         *(

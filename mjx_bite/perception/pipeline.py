@@ -20,7 +20,14 @@ import equinox as eqx
 import jax
 import numpy as np
 
-from mjx_bite.io import atomic_save_npz, atomic_write_bytes, content_hash, load_npz
+from mjx_bite.io import (
+    atomic_save_npz,
+    atomic_write_bytes,
+    content_hash,
+    load_npz,
+    verified,
+    write_checksum,
+)
 from mjx_bite.perception import appearance, contexts, render, spanet, train
 from mjx_bite.perception.table import OutcomeTable, success_rate
 
@@ -104,7 +111,7 @@ def render_crops(spec, table, cache: pathlib.Path | None, progress) -> tuple:
         }
     )
     path = None if cache is None else cache / f"renders_{key}.npz"
-    if path is not None and path.exists():
+    if path is not None and verified(path):
         arrays = load_npz(path)
         return arrays["rgbd"], arrays["centre"], key, True
     rgbd, centre = render.render_instances(
@@ -117,6 +124,7 @@ def render_crops(spec, table, cache: pathlib.Path | None, progress) -> tuple:
     )
     if path is not None:
         atomic_save_npz(path, rgbd=rgbd, centre=centre)
+        write_checksum(path)
     return rgbd, centre, key, False
 
 
@@ -179,7 +187,8 @@ def train_width(
         }
     )
     path = None if cache is None else cache / f"spanet_d{dim}_{key}.eqx"
-    if path is not None and path.exists() and path.with_suffix(".npz").exists():
+    curves_path = None if path is None else path.with_suffix(".npz")
+    if path is not None and verified(path) and verified(curves_path):
         net = eqx.tree_deserialise_leaves(path, _skeleton(spec, dim, num_foods))
         curves = load_npz(path.with_suffix(".npz"))
         progress(spec.train.epochs)
@@ -207,10 +216,11 @@ def train_width(
     if path is not None:
         atomic_write_bytes(path, blob)
         atomic_save_npz(
-            path.with_suffix(".npz"),
+            curves_path,
             train_loss=result.train_loss,
             heldout_mae=result.heldout_mae,
         )
+        write_checksum(path), write_checksum(curves_path)
     return result.net, (result.train_loss, result.heldout_mae), blob, False
 
 
@@ -275,7 +285,8 @@ def featurize(
     names = [f"contexts_d{d}" for d in dims]
     if spec.alternatives:
         names += [f"contexts_{v}_d{d}" for v in ("pca", "randproj") for d in dims]
-    if folder is not None and all((folder / f"{n}.npz").exists() for n in names):
+    # every entry is checked (a corrupt one is set aside), then all must hold
+    if folder is not None and all([verified(folder / f"{n}.npz") for n in names]):
         loaded = {n: contexts.load_contexts(folder / f"{n}.npz") for n in names}
         hits["contexts"] = True
     else:
@@ -284,6 +295,7 @@ def featurize(
         if folder is not None:
             for n, ctx in loaded.items():
                 contexts.save_contexts(folder / f"{n}.npz", ctx)
+                write_checksum(folder / f"{n}.npz")
     pick = {
         v: {d: loaded.get(f"contexts_{v}_d{d}") for d in dims}
         for v in ("pca", "randproj")
