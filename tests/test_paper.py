@@ -1,8 +1,11 @@
 """`mjx-bite paper`: config resolution and the checks made before any compute."""
 
+from types import SimpleNamespace
+
 import pandas as pd
 import pytest
 
+from mjx_bite.analysis import fidelity
 from mjx_bite.commands import paper
 from mjx_bite.configs_loader import load_config_file
 
@@ -62,7 +65,8 @@ def test_report_reads_the_warm_start_beliefs(tmp_path):
     sweep.to_csv(tmp_path / "sweep" / "summary.csv", index=False)
     proto = pd.DataFrame([dict.fromkeys(PS, 0.5)]).assign(algorithm="linucb")
     proto.to_csv(tmp_path / "protocol" / "protocol_summary.csv", index=False)
-    text = paper.report(tmp_path, {}, {"simulate": 1.0})
+    stages = {"protocol": SimpleNamespace(phases=(("a", 3), ("banana_ripe", 27)))}
+    text = paper.report(tmp_path, stages, {"simulate": 1.0})
     assert "warm start predicted" not in text  # no beliefs file: no warm start
     beliefs = pd.DataFrame(
         [
@@ -76,7 +80,33 @@ def test_report_reads_the_warm_start_beliefs(tmp_path):
         ]
     )
     beliefs.to_csv(tmp_path / "protocol" / "prior_beliefs.csv", index=False)
-    text = paper.report(tmp_path, {}, {"simulate": 1.0})
+    text = paper.report(tmp_path, stages, {"simulate": 1.0})
     assert "VS0 at 0.70 and TA0 at 0.30" in text
     assert "weighing as 250-255 attempts" in text
+    assert "against the 27 ripe-banana attempts of the learning phase: they" in text
+    stages = {"protocol": SimpleNamespace(phases=(("a", 3), ("banana_ripe", 300)))}
+    text = paper.report(tmp_path, stages, {"simulate": 1.0})
+    assert "the 300 ripe-banana attempts of the learning phase." in text
+
+    # the OPE sentence follows its table, and the sim-vs-real section is the
+    # comparison with the real file
+    ope = pd.DataFrame(
+        dict(
+            target="food", n=[10, 10, 1000, 1000], estimator=["dm", "dr"] * 2,
+            bias=[0.2, 0.1, 0.19, 0.01], sd=[0.3, 0.5, 0.03, 0.05],
+        )
+    )  # fmt: skip
+    (tmp_path / "ope").mkdir()
+    ope.to_csv(tmp_path / "ope" / "ope_bias_variance.csv", index=False)
+    (tmp_path / "simulate").mkdir()
+    real = pd.read_csv(fidelity.REAL)
+    real.to_csv(tmp_path / "simulate" / "skewer_outcomes.csv", index=False)
+    text = paper.report(tmp_path, stages, {"simulate": 1.0})
+    assert "|bias| stays from 0.200 at n = 10 to 0.190 at n = 1000" in text
+    assert "sd going from 0.500 to 0.050" in text
+    assert "pooled MAE (food x action): **0.000**" in text
+    assert "### MAE per background and pitch" in text
+    ope.loc[2, "bias"] = 0.01
+    ope.to_csv(tmp_path / "ope" / "ope_bias_variance.csv", index=False)
+    assert "|bias| falls" in paper.report(tmp_path, stages, {"simulate": 1.0})
     assert "| banana_ripe | TA90 |" in text

@@ -14,10 +14,10 @@ import json
 import pathlib
 import time
 
-import pandas as pd
 from ml_collections import ConfigDict
 
 from mjx_bite import specs
+from mjx_bite.analysis.report import report
 from mjx_bite.io import atomic_write_text, content_hash, write_provenance
 
 STAGES = ("simulate", "featurize", "sweep", "protocol", "ope")
@@ -123,119 +123,3 @@ def _run_ope(config: ConfigDict, out_dir: pathlib.Path, outcome_dir) -> None:
         out_dir,
     )
     write_provenance(out_dir, config)
-
-
-def _table(path: pathlib.Path, columns: list[str] | None = None, rows: int = 12) -> str:
-    from mjx_bite.analysis.tables import to_markdown
-
-    if not path.exists():
-        return f"({path.name} missing)\n"
-    df = pd.read_csv(path)
-    if columns:
-        df = df[[c for c in columns if c in df.columns]]
-    return to_markdown(df.head(rows))
-
-
-def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
-    """report.md: each stage's main table and figure, and a short reading."""
-    from mjx_bite.analysis.tables import row_label
-
-    sweep = pd.read_csv(out_dir / "sweep" / "summary.csv")
-    learners = sweep[~sweep.algorithm.isin(["uniform", "oracle"])]
-    best = learners.nsmallest(1, "regret_mean").iloc[0]
-    uniform = sweep[sweep.algorithm == "uniform"].regret_mean.mean()
-    proto = pd.read_csv(out_dir / "protocol" / "protocol_summary.csv")
-    lin = proto[proto.algorithm == "linucb"].iloc[0]
-    beliefs_path = out_dir / "protocol" / "prior_beliefs.csv"
-    # written only when the protocol ran with the warm start
-    beliefs = pd.read_csv(beliefs_path) if beliefs_path.exists() else None
-    lines = [
-        "# mjx_bite study report",
-        "",
-        "Stage times (s): "
-        + ", ".join(
-            f"{k} {'reused' if v is None else f'{v:.0f}'}" for k, v in timings.items()
-        ),
-        "",
-        "## Simulated vs real outcomes (first rows)",
-        "",
-        _table(out_dir / "simulate" / "skewer_outcomes.csv"),
-        "## Featurizer: predicted success vs food-mean baseline",
-        "",
-        _table(out_dir / "featurize" / "metrics.csv"),
-        "![training](featurize/training_curves.png)",
-        "",
-        "SPANet-baseline policy on each food:",
-        "",
-        _table(out_dir / "featurize" / "baseline.csv", rows=40),
-        "## Sweep on unseen foods (lowest regret first)",
-        "",
-        _table_sorted(out_dir / "sweep" / "summary.csv"),
-        "![regret](sweep/regret_curves.png)",
-        "",
-        "## Robot protocol",
-        "",
-        _table(out_dir / "protocol" / "protocol_summary.csv"),
-        "![protocol](protocol/protocol_actions.png)",
-        "",
-        *_beliefs_section(beliefs),
-        "## Off-policy estimators vs ground truth",
-        "",
-        _table(out_dir / "ope" / "ope_bias_variance.csv", rows=40),
-        "![ope](ope/ope_bias_variance.png)",
-        "",
-        "## Reading",
-        "",
-        (
-            f"On the unseen foods the best learner setting was {row_label(best)} "
-            f"with cumulative regret {best.regret_mean:.1f} +- "
-            f"{best.regret_ci95:.1f} after {int(best.horizon)} rounds, against "
-            f"{uniform:.1f} for uniform random choice. In the robot protocol LinUCB "
-            f"(alpha {lin.alpha}) first tried TA on ripe banana after a median of "
-            f"{lin.first_ta_median:.0f} attempts; {100 * lin.seeds_ta_last5_ge80:.0f}% "
-            f"of seeds chose TA in at least 4 of the last 5 ripe-banana attempts, and "
-            f"the best carrot action was chosen in "
-            f"{100 * lin.carrot_optimal_rate:.0f}% of carrot attempts. The OPE table "
-            "shows the per-food direct method's herding bias, which does not shrink "
-            "with more logged data, against the doubly robust estimate's variance."
-            + _beliefs_reading(beliefs)
-        ),
-        "",
-    ]
-    return "\n".join(lines)
-
-
-def _beliefs_section(beliefs: pd.DataFrame | None) -> list[str]:
-    from mjx_bite.analysis.tables import to_markdown
-
-    if beliefs is None:
-        return []
-    return [
-        "What the warm start predicted for each phase food before any attempt "
-        "(`prior_rows`: the attempts the prior weighs as):",
-        "",
-        to_markdown(beliefs.head(24)),
-    ]
-
-
-def _beliefs_reading(beliefs: pd.DataFrame | None) -> str:
-    if beliefs is None:
-        return ""
-    ripe = beliefs[beliefs.food == "banana_ripe"].set_index("action")
-    if not {"VS0", "TA0"} <= set(ripe.index):
-        return ""
-    vs, ta = ripe.loc["VS0"], ripe.loc["TA0"]
-    return (
-        f" Before any attempt the warm start predicted ripe banana's VS0 at "
-        f"{vs.prior_success:.2f} and TA0 at {ta.prior_success:.2f} (true "
-        f"{vs.true_success:.2f} and {ta.true_success:.2f}), weighing as "
-        f"{ripe.prior_rows.min():.0f}-{ripe.prior_rows.max():.0f} attempts per "
-        "action: 27 ripe-banana attempts move it little."
-    )
-
-
-def _table_sorted(path: pathlib.Path) -> str:
-    from mjx_bite.analysis.tables import SHORT_COLUMNS, to_markdown
-
-    df = pd.read_csv(path).sort_values("regret_mean").head(15)
-    return to_markdown(df[SHORT_COLUMNS])

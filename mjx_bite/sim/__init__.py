@@ -1,5 +1,14 @@
 """MJX skewering simulation: scene, food library, actions, tine model, rollouts."""
 
+import contextlib
+import io
+
+# mujoco.mjx prints "Failed to import warp ..." (twice) on import when its
+# optional warp backend is absent, which it is here: the JAX backend is used.
+# Import it once with that output swallowed; later imports reuse the module.
+with contextlib.redirect_stdout(io.StringIO()):
+    import mujoco.mjx  # noqa: F401
+
 from mjx_bite.sim.actions import ACTION_NAMES, NUM_ACTIONS
 from mjx_bite.sim.foods import FoodSpec, FoodTable, food_table, make_library
 from mjx_bite.sim.randomize import (
