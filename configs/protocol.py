@@ -45,12 +45,7 @@ def get_config() -> config_dict.ConfigDict:
     cfg.dim = 128  # context width d (2048 at full scale); must be a featurizer dim
     cfg.num_seeds = 1000
     cfg.seed = 0
-    # Prior from uniformly logged attempts on seen foods (weight 1/p = 6 each, as
-    # the updates). On the default table it weighs as ~190-265 attempts per arm
-    # on the phase foods and predicts ripe banana's VS at 0.78 and TA at 0.60
-    # (true 0.12 / 0.88; DIR/prior_beliefs.csv), so 27 ripe attempts cannot
-    # overturn it. With warm_start=False the learners adopt TA as on the robot
-    # but then keep it on carrot, whose best action (VS90) the prior knew.
+    # learners start from uniformly logged attempts on seen foods (docs/protocol.md)
     cfg.warm_start = True
     cfg.prior_rows_per_instance = 1
     cfg.memory_budget_gb = 0.0  # per chunk; 0: half the device memory
