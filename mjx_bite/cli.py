@@ -42,13 +42,6 @@ def _normalise_argv(argv: list[str]) -> list[str]:
     return out
 
 
-def _enable_compilation_cache(cache_dir: pathlib.Path) -> None:
-    import jax
-
-    jax.config.update("jax_compilation_cache_dir", str(cache_dir / "jax"))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     argv = list(sys.argv if argv is None else argv)
@@ -63,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     from ml_collections import config_flags
 
     from mjx_bite.configs_loader import REPO_ROOT
-    from mjx_bite.io import cache_root
+    from mjx_bite.io import cache_root, enable_compilation_cache
 
     fv = flags.FlagValues()
     saved_argv = sys.argv
@@ -103,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out_dir = pathlib.Path(fv.out)
     cache_dir = cache_root(fv.cache_dir)
-    _enable_compilation_cache(cache_dir)
+    enable_compilation_cache(cache_dir)
     if fv.distributed:
         import tempfile
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import pathlib
 import sys
+from collections.abc import Sequence
 
 from ml_collections import ConfigDict
 
@@ -29,6 +30,36 @@ def load_config_file(spec: str) -> ConfigDict:
     cfg = _import_config(*resolve_config_path(spec))
     cfg.lock()
     return cfg
+
+
+def load_with_overrides(spec: str, overrides: Sequence[str] = ()) -> ConfigDict:
+    """A config file with `--config.x.y=value` overrides, locked.
+
+    The overrides are parsed by ml_collections' own config flag (the CLI's
+    parser), so a mistyped key is an error; scripts pass on the
+    `--config.` arguments their argparse left unknown.
+    """
+    from absl import flags
+    from ml_collections import config_flags
+
+    path, variant = resolve_config_path(spec)
+    argv = ["config", *overrides]
+    bad = [a for a in overrides if not a.startswith("--config.")]
+    if bad:
+        raise ValueError(f"not config overrides (--config.KEY=VALUE): {bad}")
+    fv = flags.FlagValues()
+    saved, sys.argv = sys.argv, argv  # config_flags reads sys.argv when defined
+    try:
+        config_flags.DEFINE_config_file(
+            "config",
+            str(path) + (f":{variant}" if variant else ""),
+            flag_values=fv,
+            lock_config=True,
+        )
+        fv(argv)
+    finally:
+        sys.argv = saved
+    return fv.config
 
 
 def _import_config(path: pathlib.Path, variant: str | None) -> ConfigDict:

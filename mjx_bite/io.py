@@ -120,6 +120,28 @@ def cache_root(cache_dir: str | os.PathLike | None = None) -> pathlib.Path:
     return pathlib.Path(base) / "mjx_bite"
 
 
+def enable_compilation_cache(
+    cache_dir: str | os.PathLike | None = None,
+    folder: str | os.PathLike | None = None,
+    min_compile_seconds: float = 1.0,
+) -> pathlib.Path:
+    """JAX's persistent compilation cache, in cache_root(cache_dir)/jax.
+
+    The CLI and the scripts call this once, before their first compile.
+
+    Args:
+      cache_dir: the project's cache root (default: cache_root()).
+      folder: the compile cache's folder instead of <cache root>/jax.
+      min_compile_seconds: programs that compile faster are not stored.
+    """
+    import jax
+
+    path = pathlib.Path(folder) if folder else cache_root(cache_dir) / "jax"
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", min_compile_seconds)
+    return path
+
+
 def _canonical(obj: Any) -> Any:
     if isinstance(obj, Mapping):
         return {str(k): _canonical(v) for k, v in sorted(obj.items())}

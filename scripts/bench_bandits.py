@@ -20,10 +20,9 @@ import time
 import jax
 
 if "--no-compile-cache" not in sys.argv:  # with it, compile s times cold compiles
-    jax.config.update(
-        "jax_compilation_cache_dir", os.path.expanduser("~/.cache/mjx_bite/jax")
-    )
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    from mjx_bite.io import enable_compilation_cache
+
+    enable_compilation_cache()  # <cache root>/jax, as the CLI
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402

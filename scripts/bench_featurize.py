@@ -1,7 +1,7 @@
 """Times `mjx-bite featurize` on the 2-core CPU and reports its quality numbers.
 
 usage: PYTHONPATH=. python scripts/bench_featurize.py [--synthetic N] [--dims 32,64,128]
-           [--num-instances I] [--num-seeds S] [--set train.epochs=100 ...]
+           [--num-instances I] [--num-seeds S] [--config.train.epochs=100 ...]
            [--epochs E] [--report FILE] [--jax-cache DIR]
 
 Runs the featurize command (fresh perception cache) on the simulation's table at
@@ -26,34 +26,28 @@ parser.add_argument("--epochs", type=int, default=0, help="0: config default")
 parser.add_argument("--variant", default="", help="featurizer config variant")
 parser.add_argument("--num-instances", type=int, default=0, help="sim override")
 parser.add_argument("--num-seeds", type=int, default=0, help="sim override")
-parser.add_argument(
-    "--set", action="append", default=[], help="featurizer override key=value"
-)
 parser.add_argument("--report", default="bench_featurize.md")
 parser.add_argument("--jax-cache", default="")
-args = parser.parse_args()
+args, overrides = parser.parse_known_args()  # --config.train.epochs=2 ...
 
 import jax  # noqa: E402
 
 tmp = pathlib.Path(tempfile.mkdtemp(prefix="bench_featurize_"))
-jax.config.update("jax_compilation_cache_dir", args.jax_cache or str(tmp / "jax"))
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+from mjx_bite.io import enable_compilation_cache  # noqa: E402
+
+enable_compilation_cache(folder=args.jax_cache or tmp / "jax")
 
 import pandas as pd  # noqa: E402
 
+from mjx_bite import inputs, specs  # noqa: E402
 from mjx_bite.commands import featurize  # noqa: E402
-from mjx_bite.configs_loader import REPO_ROOT  # noqa: E402
+from mjx_bite.configs_loader import load_with_overrides  # noqa: E402
+from mjx_bite.io import cache_root  # noqa: E402
 
 
 def load_config():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(
-        "featurizer_cfg", REPO_ROOT / "configs" / "featurizer.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.get_config(args.variant or None)
+    spec = "configs/featurizer.py" + (f":{args.variant}" if args.variant else "")
+    return load_with_overrides(spec, overrides)
 
 
 def main() -> None:
@@ -61,36 +55,25 @@ def main() -> None:
     cfg.dims = tuple(int(d) for d in args.dims.split(","))
     if args.epochs:
         cfg.train.epochs = args.epochs
-    for item in args.set:  # e.g. --set train.food_weight=2.0
-        import ast
-
-        key, value = item.split("=", 1)
-        node, *path = key.split(".")
-        target = cfg
-        for part in [node, *path][:-1]:
-            target = target[part]
-        target[key.split(".")[-1]] = ast.literal_eval(value)
     if args.num_instances:
         cfg.sim.num_instances = args.num_instances
     if args.num_seeds:
         cfg.sim.num_seeds = args.num_seeds
-    flags = {}
+    table = None
     source = f"simulation (num_instances={cfg.sim.num_instances}, "
     source += f"num_seeds={cfg.sim.num_seeds})"
     if args.synthetic:
         from mjx_bite.perception import synthetic
 
-        flags["outcome_table"] = synthetic.synthetic_table(
+        table = synthetic.synthetic_table(
             0, instances_per_cell=args.synthetic, num_seeds=8
         )
         source = f"synthetic ({args.synthetic} per cell, 8 seeds)"
     else:  # simulate (or load) first so the timing below is featurize only
-        flags["outcome_table"] = featurize.outcome_table(
-            cfg.sim, pathlib.Path(os.path.expanduser("~/.cache/mjx_bite")), {}
-        )
-    num = len(flags["outcome_table"].food)
+        table = inputs.load_or_simulate(specs.sim_spec(cfg.sim), cache_root())
+    num = len(table.food)
     t0 = time.perf_counter()
-    featurize.run(cfg, tmp / "out", tmp / "cache", flags)
+    featurize.run(cfg, tmp / "out", tmp / "cache", table)
     wall = time.perf_counter() - t0
     metrics = pd.read_csv(tmp / "out" / "metrics.csv")
     base = pd.read_csv(tmp / "out" / "baseline.csv")

@@ -16,17 +16,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import pathlib
 import sys
 import time
 
 import jax
 
-jax.config.update(
-    "jax_compilation_cache_dir", os.path.expanduser("~/.cache/mjx_bite/jax")
-)
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+from mjx_bite.io import enable_compilation_cache  # noqa: E402
+
+enable_compilation_cache()  # <cache root>/jax, as the CLI
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402

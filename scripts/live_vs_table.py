@@ -11,13 +11,12 @@ agreement within sampling error).
     PYTHONPATH=. python scripts/live_vs_table.py --out results/live
     # GPU scale:
     PYTHONPATH=. python scripts/live_vs_table.py --out $OUT \
-        --override num_seeds=1024 --override base.horizon=64
+        --config.num_seeds=1024 --config.base.horizon=64
 """
 
 from __future__ import annotations
 
 import argparse
-import ast
 import os
 import pathlib
 import platform
@@ -26,10 +25,9 @@ import time
 
 import jax
 
-jax.config.update(
-    "jax_compilation_cache_dir", os.path.expanduser("~/.cache/mjx_bite/jax")
-)
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+from mjx_bite.io import enable_compilation_cache  # noqa: E402
+
+enable_compilation_cache()  # <cache root>/jax, as the CLI
 
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
@@ -37,36 +35,21 @@ import pandas as pd  # noqa: E402
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from mjx_bite.analysis.tables import to_markdown  # noqa: E402
 from mjx_bite.api import execute_sweep  # noqa: E402
-from mjx_bite.configs_loader import load_config_file  # noqa: E402
+from mjx_bite.configs_loader import load_with_overrides  # noqa: E402
 from mjx_bite.io import atomic_write_text  # noqa: E402
 
 VARIANTS = (("table", None), ("live", "table"), ("live", "fresh"))
 METRICS = ["final_success_mean", "final_success_ci95", "regret_mean", "regret_ci95"]
 
 
-def apply_override(cfg, item: str) -> None:
-    """KEY=VALUE with a dotted KEY of the locked config and a Python literal."""
-    key, sep, value = item.partition("=")
-    *path, last = key.split(".")
-    node = cfg
-    for part in path:
-        node = node[part]
-    if not sep or last not in node:
-        raise ValueError(f"--override {item!r}: no config field {key!r}")
-    node[last] = ast.literal_eval(value)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="sweeps/live_check.py")
-    ap.add_argument("--override", action="append", default=[], help="KEY=VALUE")
     ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("."))
-    args = ap.parse_args()
+    args, overrides = ap.parse_known_args()  # --config.KEY=VALUE ...
     rows = []
     for env_name, noise in VARIANTS:
-        cfg = load_config_file(args.config)
-        for item in args.override:
-            apply_override(cfg, item)
+        cfg = load_with_overrides(args.config, overrides)
         cfg.base.env.name = env_name
         if noise is not None:
             cfg.base.env.noise = noise

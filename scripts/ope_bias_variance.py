@@ -8,15 +8,11 @@ ope_bias_variance.{csv,md,png}, config.json and provenance.json to --out.
 """
 
 import argparse
-import os
 import pathlib
 
-import jax
+from mjx_bite.io import enable_compilation_cache  # noqa: E402
 
-jax.config.update(
-    "jax_compilation_cache_dir", os.path.expanduser("~/.cache/mjx_bite/jax")
-)
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+enable_compilation_cache()  # <cache root>/jax, as the CLI
 
 import pandas as pd  # noqa: E402
 
