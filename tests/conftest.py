@@ -37,3 +37,14 @@ def key():
 def jit(request):
     """Runs pure units both unjitted and jitted (chex variants without a TestCase)."""
     return (lambda f: f) if request.param == "eager" else jax.jit
+
+
+def assert_figure(path, width: int, height: int) -> None:
+    """A PNG of exactly width x height pixels that is not one flat colour."""
+    import matplotlib.image
+
+    image = matplotlib.image.imread(path)
+    assert image.shape[:2] == (height, width), image.shape
+    rgb = image[..., :3]
+    assert float(rgb.std()) > 0.01, "blank figure"
+    assert (rgb < 0.5).mean() > 0.001, "nothing drawn"  # some dark ink: lines, text

@@ -13,6 +13,7 @@ from mjx_bite.configs_loader import load_config_file
 from mjx_bite.constants import ACTION_NAMES
 from mjx_bite.envs.table import warm_start_prior
 from mjx_bite.protocol import Learner
+from tests.conftest import assert_figure
 
 NAMES = ("apple", "banana_unripe", "banana_ripe", "carrot")
 
@@ -111,7 +112,7 @@ def test_protocol_runs_and_metrics_follow_the_table(tmp_path, key):
     png = tmp_path / "counts.png"
     labels = [protocol.learner_label(lr) for lr in learners]
     plot_action_counts(png, record.actions, labels, protocol.PHASES)
-    assert png.stat().st_size > 1000
+    assert_figure(png, width=3 * 504, height=432)  # 3 panels of 4.2 x 3.6 in, dpi 120
 
 
 def test_warm_start_prior_needs_seen_instances(key):

@@ -183,6 +183,7 @@ def test_config_variants():
 
 def test_command_writes_files(tiny_table, tmp_path):
     from mjx_bite.commands import featurize
+    from tests.conftest import assert_figure
 
     cfg = _config()
     spec = tiny_spec()
@@ -205,10 +206,9 @@ def test_command_writes_files(tiny_table, tmp_path):
     assert metrics.mae_net[spanet].notna().all()
     assert metrics.mae_net[~spanet].isna().all()
     assert metrics.mae_linear.between(0.0, 1.0).all()
-    for name in (
-        "metrics.csv",
-        "training_curves.png",
-        "example_crops.png",
-        "config.json",
-    ):
+    for name in ("metrics.csv", "config.json"):
         assert (out / name).exists()
+    assert_figure(out / "training_curves.png", width=1100, height=440)  # 10x4 in
+    # 6 crops a row, 1.6 x 1.8 in each at dpi 110; every food has enough instances
+    cells = len(set(tiny_table.food.tolist())) * int(cfg.examples_per_food)
+    assert_figure(out / "example_crops.png", 1056, 198 * -(-cells // 6))

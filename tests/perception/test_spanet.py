@@ -40,6 +40,9 @@ def test_briefly_trained(key, tiny_table, tiny_crops):
     assert res.train_loss.shape == (TINY_TRAIN.epochs,)
     assert res.heldout_mae.shape == (TINY_TRAIN.epochs,)
     assert np.isfinite(res.train_loss).all()
+    longer = train.train_spanet(key, 4, rgbd, tgt, TINY_TRAIN._replace(epochs=12))
+    first, last = longer.train_loss[:2].mean(), longer.train_loss[-2:].mean()
+    assert last < first - 0.1, longer.train_loss  # it learns: the loss falls
     feats, pred = train.apply_spanet(res.net, rgbd, chunk_size=16)
     assert feats.shape == (len(rgbd), 4) and pred.shape == (len(rgbd), 6)
     assert np.all((pred >= 0) & (pred <= 1))
