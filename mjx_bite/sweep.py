@@ -30,6 +30,7 @@ from mjx_bite.io import (
     verified,
     write_checksum,
 )
+from mjx_bite.learner_rows import distinct_rows, hyper_table
 from mjx_bite.run import Env, Metrics, make_run
 from mjx_bite.sharding import BatchMesh
 
@@ -317,7 +318,8 @@ def run_grid(
     for c in _progress(range(num_chunks), progress, f"{bandit.name} d={bandit.dim}"):
         path = resume_dir / f"{tag}_chunk{c:05d}.npz" if tag else None
         if path is not None and verified(path):
-            pieces.append(_metrics_from_npz(load_npz(path)))
+            saved = load_npz(path)  # a field left out was None
+            pieces.append(Metrics(**{f: saved.get(f) for f in Metrics._fields}))
             continue
         idx = chunk_rows[c]  # the last chunk is padded with copies of the last one
         hyper = mesh.shard(Hyper(*(np.asarray(leaf)[idx] for leaf in grid.hyper)))
@@ -388,33 +390,6 @@ def make_chunk_runner(
         )
 
     return run_chunk
-
-
-def hyper_table(hyper: Hyper) -> np.ndarray:
-    """[L, len(Hyper._fields)] float32: one row of hyperparameters per learner."""
-    return np.stack([np.asarray(leaf, np.float32) for leaf in hyper], axis=1)
-
-
-def distinct_rows(rows: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """The distinct rows of rows [n, F], padded to `size`, and each row's index.
-
-    Args:
-      rows: [n, F].
-      size: static number of rows to return (>= the distinct count), so that
-        every chunk has the same shapes; the padding repeats the first row.
-
-    Returns:
-      (distinct [size, F], which [n] int32) with rows == distinct[which].
-    """
-    distinct, which = np.unique(rows, axis=0, return_inverse=True)
-    if len(distinct) > size:
-        raise ValueError(f"{len(distinct)} distinct rows exceed size {size}")
-    pad = np.repeat(distinct[:1], size - len(distinct), axis=0)
-    return np.concatenate([distinct, pad]), which.reshape(-1).astype(np.int32)
-
-
-def _metrics_from_npz(arrays: dict[str, np.ndarray]) -> Metrics:
-    return Metrics(**{f: arrays.get(f) for f in Metrics._fields})
 
 
 def _progress(it, enabled: bool, desc: str):
