@@ -48,30 +48,30 @@ def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
         ),
         "",
         *_fidelity_section(out_dir / "simulate" / "skewer_outcomes.csv"),
-        "## Featurizer: predicted success vs food-mean baseline",
-        "",
-        _table(out_dir / "featurize" / "metrics.csv"),
-        "![training](featurize/training_curves.png)",
-        "",
+        *_section(
+            "Featurizer: predicted success vs food-mean baseline",
+            _table(out_dir / "featurize" / "metrics.csv"),
+            "featurize/training_curves.png",
+        ),
         "SPANet-baseline policy on each food:",
         "",
         _table(out_dir / "featurize" / "baseline.csv", rows=40),
-        "## Sweep on unseen foods (lowest regret first)",
-        "",
-        _table_sorted(out_dir / "sweep" / "summary.csv"),
-        "![regret](sweep/regret_curves.png)",
-        "",
-        "## Robot protocol",
-        "",
-        _table(out_dir / "protocol" / "protocol_summary.csv"),
-        "![protocol](protocol/protocol_actions.png)",
-        "",
+        *_section(
+            "Sweep on unseen foods (lowest regret first)",
+            _table_sorted(out_dir / "sweep" / "summary.csv"),
+            "sweep/regret_curves.png",
+        ),
+        *_section(
+            "Robot protocol",
+            _table(out_dir / "protocol" / "protocol_summary.csv"),
+            "protocol/protocol_actions.png",
+        ),
         *_beliefs_section(beliefs),
-        "## Off-policy estimators vs ground truth",
-        "",
-        _table(out_dir / "ope" / "ope_bias_variance.csv", rows=40),
-        "![ope](ope/ope_bias_variance.png)",
-        "",
+        *_section(
+            "Off-policy estimators vs ground truth",
+            _table(out_dir / "ope" / "ope_bias_variance.csv", rows=40),
+            "ope/ope_bias_variance.png",
+        ),
         "## Reading",
         "",
         (
@@ -90,6 +90,12 @@ def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _section(title: str, table: str, figure: str) -> list[str]:
+    """A report section: heading, markdown table, figure."""
+    name = figure.split("/")[0]
+    return [f"## {title}", "", table, f"![{name}]({figure})", ""]
 
 
 def _beliefs_section(beliefs: pd.DataFrame | None) -> list[str]:
