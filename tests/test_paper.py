@@ -102,11 +102,11 @@ def test_report_reads_the_warm_start_beliefs(tmp_path):
     real = pd.read_csv(fidelity.REAL)
     real.to_csv(tmp_path / "simulate" / "skewer_outcomes.csv", index=False)
     text = paper.report(tmp_path, stages, {"simulate": 1.0})
-    assert "|bias| stays from 0.200 at n = 10 to 0.190 at n = 1000" in text
-    assert "sd going from 0.500 to 0.050" in text
+    assert "|bias| is 0.200 at n = 10 logged rows and is still 0.190 at" in text
+    assert "its sd from 0.500 to 0.050" in text
     assert "pooled MAE (food x action): **0.000**" in text
     assert "### MAE per background and pitch" in text
     ope.loc[2, "bias"] = 0.01
     ope.to_csv(tmp_path / "ope" / "ope_bias_variance.csv", index=False)
-    assert "|bias| falls" in paper.report(tmp_path, stages, {"simulate": 1.0})
+    assert "and falls to 0.010" in paper.report(tmp_path, stages, {"simulate": 1.0})
     assert "| banana_ripe | TA90 |" in text

@@ -153,12 +153,13 @@ def _ope_reading(path: pathlib.Path) -> str:
     dm0, dm1 = abs(cell("dm", first, "bias")), abs(cell("dm", last, "bias"))
     dr0, dr1 = abs(cell("dr", first, "bias")), abs(cell("dr", last, "bias"))
     sd0, sd1 = cell("dr", first, "sd"), cell("dr", last, "sd")
-    trend = "stays" if dm1 >= 0.5 * dm0 else "falls"
+    # "does not shrink": at the most data it keeps at least half its bias
+    trend = "is still" if dm1 >= 0.5 * dm0 else "falls to"
     return (
         f" Off-policy estimates of the {df.target.iloc[0]}-level value: the direct "
-        f"method's |bias| {trend} from {dm0:.3f} at n = {first} to {dm1:.3f} at "
-        f"n = {last} logged rows, the doubly robust estimate's from {dr0:.3f} to "
-        f"{dr1:.3f} with its sd going from {sd0:.3f} to {sd1:.3f}."
+        f"method's |bias| is {dm0:.3f} at n = {first} logged rows and {trend} "
+        f"{dm1:.3f} at n = {last}; the doubly robust estimate's goes from "
+        f"{dr0:.3f} to {dr1:.3f}, its sd from {sd0:.3f} to {sd1:.3f}."
     )
 
 
