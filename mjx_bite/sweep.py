@@ -23,7 +23,14 @@ import numpy as np
 from mjx_bite import bandits, memory
 from mjx_bite.bandits import pooled
 from mjx_bite.bandits.base import Bandit, Hyper, Prior
-from mjx_bite.io import atomic_save_npz, content_hash, load_npz
+from mjx_bite.io import (
+    atomic_save_npz,
+    content_hash,
+    load_npz,
+    verified,
+    write_checksum,
+)
+from mjx_bite.learner_rows import distinct_rows, hyper_table
 from mjx_bite.memory import (  # noqa: F401 - the sweep's sizing, re-exported
     CPU_MAX_CHUNK,
     auto_chunk_size,
@@ -264,6 +271,7 @@ def run_grid(
                 chunk=chunk,
                 base_seed=base_seed,
                 refresh_every=refresh_every,
+                record=record,
                 hyper=grid.hyper,
                 seed=grid.seed,
                 params=env_params,
@@ -273,8 +281,9 @@ def run_grid(
     pieces = []
     for c in _progress(range(num_chunks), progress, f"{bandit.name} d={bandit.dim}"):
         path = resume_dir / f"{tag}_chunk{c:05d}.npz" if tag else None
-        if path is not None and path.exists():
-            pieces.append(_metrics_from_npz(load_npz(path)))
+        if path is not None and verified(path):
+            saved = load_npz(path)  # a field left out was None
+            pieces.append(Metrics(**{f: saved.get(f) for f in Metrics._fields}))
             continue
         plan = program(chunk)
         idx = plan.rows[c]  # the last chunk is padded with copies of the last one
@@ -285,6 +294,7 @@ def run_grid(
             atomic_save_npz(
                 path, **{k: v for k, v in out._asdict().items() if v is not None}
             )
+            write_checksum(path)
         pieces.append(out)
     stacked = Metrics(
         *(
@@ -388,33 +398,6 @@ def make_chunk_runner(
         )
 
     return run_chunk
-
-
-def hyper_table(hyper: Hyper) -> np.ndarray:
-    """[L, len(Hyper._fields)] float32: one row of hyperparameters per learner."""
-    return np.stack([np.asarray(leaf, np.float32) for leaf in hyper], axis=1)
-
-
-def distinct_rows(rows: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """The distinct rows of rows [n, F], padded to `size`, and each row's index.
-
-    Args:
-      rows: [n, F].
-      size: static number of rows to return (>= the distinct count), so that
-        every chunk has the same shapes; the padding repeats the first row.
-
-    Returns:
-      (distinct [size, F], which [n] int32) with rows == distinct[which].
-    """
-    distinct, which = np.unique(rows, axis=0, return_inverse=True)
-    if len(distinct) > size:
-        raise ValueError(f"{len(distinct)} distinct rows exceed size {size}")
-    pad = np.repeat(distinct[:1], size - len(distinct), axis=0)
-    return np.concatenate([distinct, pad]), which.reshape(-1).astype(np.int32)
-
-
-def _metrics_from_npz(arrays: dict[str, np.ndarray]) -> Metrics:
-    return Metrics(**{f: arrays.get(f) for f in Metrics._fields})
 
 
 def _progress(it, enabled: bool, desc: str):

@@ -25,8 +25,8 @@ import numpy as np
 from mjx_bite import bandits, memory
 from mjx_bite import run as runner
 from mjx_bite.bandits import deferred
+from mjx_bite.envs.synthetic import make_synthetic
 from mjx_bite.io import atomic_write_text
-from mjx_bite.synthetic import make_synthetic
 
 K = 6
 SHAPES = ((512, 1024), (2048, 256))  # (d, L)

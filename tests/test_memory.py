@@ -7,7 +7,7 @@ import pytest
 
 from mjx_bite import bandits, memory, sweep
 from mjx_bite import run as runner
-from mjx_bite.synthetic import make_synthetic
+from mjx_bite.envs.synthetic import make_synthetic
 
 K, DIM, HORIZON = 6, 512, 32
 

@@ -8,7 +8,7 @@ import pytest
 from mjx_bite import bandits, memory
 from mjx_bite import run as runner
 from mjx_bite.bandits import deferred
-from mjx_bite.synthetic import make_synthetic
+from mjx_bite.envs.synthetic import make_synthetic
 
 K = 6
 

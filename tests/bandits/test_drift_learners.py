@@ -10,7 +10,7 @@ from scipy import stats
 from mjx_bite import bandits
 from mjx_bite import run as runner
 from mjx_bite.bandits import lints, reference_drift
-from mjx_bite.synthetic import make_synthetic
+from mjx_bite.envs.synthetic import make_synthetic
 from tests.bandits.test_reference import (
     forced_decisions,
     logged_prior,

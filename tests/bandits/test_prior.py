@@ -10,9 +10,9 @@ from mjx_bite import bandits
 from mjx_bite.bandits import pooled, reference, ridge
 from mjx_bite.bandits.egreedy import EGreedyState
 from mjx_bite.bandits.linucb import LinUCBState
+from mjx_bite.envs.synthetic import make_synthetic
 from mjx_bite.stream import replay
 from mjx_bite.sweep import build_grid
-from mjx_bite.synthetic import make_synthetic
 from tests.forms import assert_forms_agree
 
 K, D = 4, 3

@@ -162,7 +162,7 @@ def test_linear_probe_reads_linear_signal_and_skips_invalid_rows():
     rates_nan[1] = np.nan
     assert contexts.heldout_linear_mae(ctx, rates_nan, reg=1e-9) < 1e-5
     # the same fit defines the sweeps' best linear policy
-    from mjx_bite.env import best_linear_loss
+    from mjx_bite.envs.table import best_linear_loss
 
     fit = np.flatnonzero(split == "train")
     loss = 1.0 - rates
@@ -183,6 +183,7 @@ def test_config_variants():
 
 def test_command_writes_files(tiny_table, tmp_path):
     from mjx_bite.commands import featurize
+    from tests.conftest import assert_figure
 
     cfg = _config()
     spec = tiny_spec()
@@ -190,7 +191,7 @@ def test_command_writes_files(tiny_table, tmp_path):
     cfg.render.resolution = spec.render.resolution
     cfg.train.update(dict(epochs=2, batch_size=8, channels=(4,), hidden=8))
     out = tmp_path / "out"
-    featurize.run(cfg, out, tmp_path / "cache", {"outcome_table": tiny_table})
+    featurize.run(cfg, out, tmp_path / "cache", tiny_table)
     for d in spec.dims:
         for name in (f"contexts_d{d}", f"contexts_pca_d{d}", f"contexts_randproj_d{d}"):
             ctx = contexts.load_contexts(out / f"{name}.npz")
@@ -205,10 +206,9 @@ def test_command_writes_files(tiny_table, tmp_path):
     assert metrics.mae_net[spanet].notna().all()
     assert metrics.mae_net[~spanet].isna().all()
     assert metrics.mae_linear.between(0.0, 1.0).all()
-    for name in (
-        "metrics.csv",
-        "training_curves.png",
-        "example_crops.png",
-        "config.json",
-    ):
+    for name in ("metrics.csv", "config.json"):
         assert (out / name).exists()
+    assert_figure(out / "training_curves.png", width=1100, height=440)  # 10x4 in
+    # 6 crops a row, 1.6 x 1.8 in each at dpi 110; every food has enough instances
+    cells = len(set(tiny_table.food.tolist())) * int(cfg.examples_per_food)
+    assert_figure(out / "example_crops.png", 1056, 198 * -(-cells // 6))
