@@ -338,9 +338,10 @@ def test_sweep_with_a_gamma_axis(tmp_path):
     learners only; summary.csv leaves it blank for the others."""
     import pandas as pd
 
-    from mjx_bite import api
+    from mjx_bite import api, specs
+    from tests.modules import REPO
 
-    cfg = api.load_config(str(api.REPO_ROOT / "sweeps" / "drift_gamma.py"))
+    cfg = api.load_config(str(REPO / "sweeps" / "drift_gamma.py"))
     cfg.base.horizon = 40
     cfg.num_seeds = 2
     cfg.axes.alpha = (0.1,)
@@ -356,4 +357,4 @@ def test_sweep_with_a_gamma_axis(tmp_path):
         assert rows["lints"].gamma.isna().all() and rows["lints"].alpha.eq(0.1).all()
     with pytest.raises(ValueError, match="gamma"):
         cfg.axes.gamma = (0.0,)
-        api.validate_sweep(cfg)
+        specs.sweep_spec(cfg)
