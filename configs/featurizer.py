@@ -85,6 +85,7 @@ def get_config(variant: str | None = None) -> config_dict.ConfigDict:
     cfg.seed = 0
     cfg.render_chunk = 256  # instances per compiled render / apply call
     cfg.alternatives = True  # PCA and random projection of the widest network
+    cfg.views = 4  # rendered views per instance (1: one context per instance)
     cfg.examples_per_food = 2  # crops per food in example_crops.png
     cfg.render = config_dict.ConfigDict(
         dict(

@@ -61,6 +61,7 @@ def spec_from_config(config) -> pipeline.FeaturizerSpec:
         ),
         render_chunk=int(config.render_chunk),
         alternatives=bool(config.alternatives),
+        views=int(config.views),
     )
 
 

@@ -34,6 +34,7 @@ class ContextTable(NamedTuple):
     seen: np.ndarray  # [N] bool, food used in training
     split: np.ndarray  # [N] unicode "train" / "test"
     pred_success: np.ndarray  # [N, 6] float32 network-predicted success rates
+    views: np.ndarray  # [N, V, d] float32 every rendered view; views[:, 0] is features
 
 
 def norm_scale(features: np.ndarray, train: np.ndarray) -> float:
@@ -47,12 +48,40 @@ def normalise(features: np.ndarray, train: np.ndarray) -> np.ndarray:
     return (features * norm_scale(features, train)).astype(np.float32)
 
 
-def pca_features(wide: np.ndarray, train: np.ndarray, dims: tuple[int, ...]) -> dict:
-    """PCA variants of wide features [N, D]: {d: normalised [N, d]} for d <= D.
+def normalise_views(
+    features: np.ndarray, extra: np.ndarray | None, train: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``normalise`` of view 0, with the same scale applied to the other views.
 
-    Components are eigenvectors of the training covariance (``eigh`` of D x D,
-    so d may exceed the number of training rows: the extra directions carry no
-    training variance but do vary on other instances).
+    Args:
+      features: [N, d] raw features of view 0 (the scale comes from its
+        training rows, so a table with one view is unchanged).
+      extra: [N, V-1, d] raw features of the other views, or None.
+      train: [N] bool training rows.
+
+    Returns:
+      (features [N, d], views [N, V, d]) float32, views[:, 0] == features.
+    """
+    scale = norm_scale(features, train)
+    first = (features * scale).astype(np.float32)
+    if extra is None or extra.shape[1] == 0:
+        return first, first[:, None]
+    rest = (extra * scale).astype(np.float32)
+    return first, np.concatenate([first[:, None], rest], axis=1)
+
+
+def pca_features(
+    wide: np.ndarray,
+    train: np.ndarray,
+    dims: tuple[int, ...],
+    extra: np.ndarray | None = None,
+) -> dict:
+    """PCA variants of wide features [N, D]: {d: (features [N, d], views)}.
+
+    Components are eigenvectors of the training covariance of view 0 (``eigh``
+    of D x D, so d may exceed the number of training rows: the extra directions
+    carry no training variance but do vary on other instances); the other views
+    ``extra`` [N, V-1, D] go through the same centring and projection.
     """
     wide = np.asarray(wide, np.float64)
     mean = wide[train].mean(0)
@@ -60,41 +89,67 @@ def pca_features(wide: np.ndarray, train: np.ndarray, dims: tuple[int, ...]) -> 
     cov = centred[train].T @ centred[train] / max(int(train.sum()) - 1, 1)
     _, vecs = np.linalg.eigh(cov)
     vecs = vecs[:, ::-1]  # descending variance
+    rest = None if extra is None else np.asarray(extra, np.float64) - mean
     out = {}
     for d in dims:
         if d > wide.shape[1]:
             raise ValueError(
                 f"PCA width {d} exceeds the wide features' {wide.shape[1]}"
             )
-        out[d] = normalise(centred @ vecs[:, :d], train)
+        out[d] = normalise_views(
+            centred @ vecs[:, :d], None if rest is None else rest @ vecs[:, :d], train
+        )
     return out
 
 
 def randproj_features(
-    key: jax.Array, wide: np.ndarray, train: np.ndarray, dims: tuple[int, ...]
+    key: jax.Array,
+    wide: np.ndarray,
+    train: np.ndarray,
+    dims: tuple[int, ...],
+    extra: np.ndarray | None = None,
 ) -> dict:
-    """Fixed Gaussian random projections of wide features: {d: [N, d]}."""
+    """Fixed Gaussian random projections of wide features: {d: (features, views)}.
+
+    The other views ``extra`` [N, V-1, D] go through the same projection.
+    """
     out = {}
+    rest = None if extra is None else np.asarray(extra, np.float64)
     for d in dims:
         proj = np.asarray(
             jax.random.normal(jax.random.fold_in(key, d), (wide.shape[1], d)),
             np.float64,
         )
-        out[d] = normalise(np.asarray(wide, np.float64) @ proj, train)
+        out[d] = normalise_views(
+            np.asarray(wide, np.float64) @ proj,
+            None if rest is None else rest @ proj,
+            train,
+        )
     return out
 
 
-def make_table(features, table, rates_pred, seen, split) -> ContextTable:
-    """Assembles a ContextTable from features [N, d] and an OutcomeTable."""
+def make_table(features, table, rates_pred, seen, split, views=None) -> ContextTable:
+    """Assembles a ContextTable from features [N, d] and an OutcomeTable.
+
+    ``views`` [N, V, d] holds every rendered view (default: features alone).
+    """
     names = np.asarray(table.food_names)
+    features = np.asarray(features, np.float32)
+    views = features[:, None] if views is None else np.asarray(views, np.float32)
+    if views.shape[0] != features.shape[0] or views.shape[2] != features.shape[1]:
+        raise ValueError(
+            f"views must be [N, V, d] with features [N, d]; got {views.shape} "
+            f"and {features.shape}"
+        )
     return ContextTable(
-        features=np.asarray(features, np.float32),
+        features=features,
         food=names[np.asarray(table.food)].astype(str),
         background=np.asarray(BACKGROUNDS)[np.asarray(table.background)].astype(str),
         instance=np.arange(len(table.food), dtype=np.int64),
         seen=np.asarray(seen, bool),
         split=np.asarray(split).astype(str),
         pred_success=np.asarray(rates_pred, np.float32),
+        views=views,
     )
 
 

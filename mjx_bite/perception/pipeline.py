@@ -38,6 +38,7 @@ class FeaturizerSpec(NamedTuple):
     train: train.TrainConfig = train.TrainConfig()
     render_chunk: int = 256
     alternatives: bool = True  # PCA and random projection of the widest network
+    views: int = 1  # rendered views per instance (view 0 trains the networks)
 
 
 class Featurized(NamedTuple):
@@ -69,6 +70,8 @@ def validate(spec: FeaturizerSpec, table: OutcomeTable) -> np.ndarray:
         raise ValueError("every food is unseen: nothing to train on")
     if spec.render_chunk < 1:
         raise ValueError(f"render_chunk must be >= 1, got {spec.render_chunk}")
+    if not (isinstance(spec.views, int) and spec.views >= 1):
+        raise ValueError(f"views must be an integer >= 1, got {spec.views!r}")
     train.check_config(spec.train)
     return seen
 
@@ -118,6 +121,40 @@ def render_crops(spec, table, cache: pathlib.Path | None, progress) -> tuple:
     if path is not None:
         atomic_save_npz(path, rgbd=rgbd, centre=centre)
     return rgbd, centre, key, False
+
+
+def render_extra_views(
+    spec, table, render_key: str, cache: pathlib.Path | None, progress
+) -> tuple[np.ndarray | None, bool]:
+    """Views 1 .. V-1 of every instance (cached): (rgbd [N, V-1, R, R, 4], hit).
+
+    None when spec.views == 1. View 0 is ``render_crops``' image, so a spec
+    with one view renders and trains exactly as before views existed.
+    """
+    if spec.views == 1:
+        return None, True
+    key = content_hash({"kind": "views", "renders": render_key, "views": spec.views})
+    path = None if cache is None else cache / f"views_{key}.npz"
+    if path is not None and path.exists():
+        return load_npz(path)["rgbd"], True
+    look = appearance.appearance_table(tuple(table.food_names))
+    inst = _instances(table)
+    extra = [
+        render.render_instances(
+            jax.random.fold_in(jax.random.key(spec.seed), 0),
+            inst,
+            look,
+            spec.render,
+            spec.render_chunk,
+            progress,
+            view=v,
+        )[0]
+        for v in range(1, spec.views)  # a handful of views, one compiled program
+    ]
+    rgbd = np.stack(extra, axis=1)
+    if path is not None:
+        atomic_save_npz(path, rgbd=rgbd)
+    return rgbd, False
 
 
 def _skeleton(spec: FeaturizerSpec, dim: int, num_foods: int) -> spanet.SpaNet:
@@ -237,6 +274,13 @@ def featurize(
     rgbd, centre, render_key, render_hit = render_crops(
         spec, table, cache, make("render", len(table.food))
     )
+    extra, views_hit = render_extra_views(
+        spec,
+        table,
+        render_key,
+        cache,
+        make("render views", len(table.food) * (spec.views - 1)),
+    )
     rates = success_rate(table).astype(np.float32)
     split = train.split_instances(
         jax.random.fold_in(jax.random.key(spec.seed), 1),
@@ -256,7 +300,10 @@ def featurize(
     held = (split == "test") & seen
     heldout = (rgbd[held], rates[held])
     dims = tuple(sorted({int(d) for d in spec.dims}))
-    nets, blobs, curves, hits = {}, {}, {}, {"renders": render_hit}
+    nets, blobs, curves = {}, {}, {}
+    hits = {"renders": render_hit}
+    if extra is not None:
+        hits["views"] = views_hit
     bar = make("train epochs", spec.train.epochs * len(dims))
     for d in dims:
         nets[d], curves[d], blobs[d], hits[f"spanet_d{d}"] = train_width(
@@ -279,7 +326,9 @@ def featurize(
         loaded = {n: contexts.load_contexts(folder / f"{n}.npz") for n in names}
         hits["contexts"] = True
     else:
-        loaded = _build_contexts(spec, dims, nets, rgbd, table, seen, split, names)
+        loaded = _build_contexts(
+            spec, dims, nets, (rgbd, extra), table, seen, split, names
+        )
         hits["contexts"] = False
         if folder is not None:
             for n, ctx in loaded.items():
@@ -300,29 +349,45 @@ def featurize(
     )
 
 
-def _build_contexts(spec, dims, nets, rgbd, table, seen, split, names) -> dict:
+def _extra_features(net, extra: np.ndarray | None, chunk: int) -> np.ndarray | None:
+    """Raw features [N, V-1, d] of the other views (None without them)."""
+    if extra is None:
+        return None
+    n, v = extra.shape[:2]
+    feats, _ = train.apply_spanet(net, extra.reshape(n * v, *extra.shape[2:]), chunk)
+    return feats.reshape(n, v, -1)
+
+
+def _build_contexts(spec, dims, nets, crops, table, seen, split, names) -> dict:
+    rgbd, extra = crops
     train_rows = split == "train"
-    out, raw = {}, {}
+    out, raw, raw_extra = {}, {}, {}
     for d in dims:
         raw[d], pred = train.apply_spanet(nets[d], rgbd, spec.render_chunk)
+        raw_extra[d] = _extra_features(nets[d], extra, spec.render_chunk)
+        feats, views = contexts.normalise_views(raw[d], raw_extra[d], train_rows)
         out[f"contexts_d{d}"] = contexts.make_table(
-            contexts.normalise(raw[d], train_rows), table, pred, seen, split
+            feats, table, pred, seen, split, views
         )
     if spec.alternatives:
         wide = max(dims)
         wide_pred = out[f"contexts_d{wide}"].pred_success
         variants = {
-            "pca": contexts.pca_features(raw[wide], train_rows, dims),
+            "pca": contexts.pca_features(
+                raw[wide], train_rows, dims, extra=raw_extra[wide]
+            ),
             "randproj": contexts.randproj_features(
                 jax.random.fold_in(jax.random.key(spec.seed), 2),
                 raw[wide],
                 train_rows,
                 dims,
+                extra=raw_extra[wide],
             ),
         }
-        for v, feats in variants.items():
+        for v, made in variants.items():
             for d in dims:
+                feats, views = made[d]
                 out[f"contexts_{v}_d{d}"] = contexts.make_table(
-                    feats[d], table, wide_pred, seen, split
+                    feats, table, wide_pred, seen, split, views
                 )
     return {n: out[n] for n in names}

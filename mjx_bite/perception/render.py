@@ -304,17 +304,21 @@ def render_instances(
     params: RenderParams,
     chunk_size: int = 256,
     progress: Callable[[int], None] | None = None,
+    view: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Renders N instances in fixed-size chunks (one compiled program).
 
     Args:
       key: render key; instance i uses ``fold_in(key, i)``, so results do not
-        depend on the chunk size.
+        depend on the chunk size. View v > 0 of instance i uses
+        ``fold_in(fold_in(key, i), v)``: the same item seen again, with its own
+        camera position (crop centre), lighting, exposure and sensor noise.
       inst: N instances ([N]-leading arrays).
       look: F appearance rows; instance i uses row ``inst.food[i]``.
       params: static camera and noise settings.
       chunk_size: instances per compiled call (the last chunk is padded).
       progress: optional callback with the number of instances just finished.
+      view: which view of every instance (0 is the view the networks train on).
 
     Returns:
       (rgbd [N, R, R, 4] float32, centre [N, 2] float32) as numpy arrays.
@@ -326,7 +330,11 @@ def render_instances(
     if num and (food.min() < 0 or food.max() >= np.shape(look.base_rgb)[0]):
         raise ValueError("instance food index outside the appearance table")
     per_inst = Appearance(*(np.asarray(a)[food] for a in look))
+    if int(view) < 0:
+        raise ValueError(f"view must be >= 0, got {view}")
     keys = instance_keys(key, np.arange(num))
+    if view:
+        keys = jax.vmap(jax.random.fold_in, in_axes=(0, None))(keys, int(view))
     images, centres = [], []
     for start in range(0, num, chunk_size):
         stop = min(start + chunk_size, num)

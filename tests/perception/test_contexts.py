@@ -15,16 +15,45 @@ def test_normalise_and_variants(key):
     z = contexts.normalise(x, train)
     np.testing.assert_allclose(np.linalg.norm(z[train], axis=1).mean(), 1.0, rtol=1e-5)
     pca = contexts.pca_features(x, train, (4, 16))
-    assert pca[4].shape == (30, 4) and pca[16].shape == (30, 16)  # 16 < 20 rows ok
+    assert pca[4][0].shape == (30, 4) and pca[16][0].shape == (30, 16)  # 16 < 20 ok
+    assert pca[4][1].shape == (30, 1, 4)  # one view: the features themselves
     big = contexts.pca_features(
         np.abs(np.random.default_rng(1).normal(size=(30, 40))), train, (32,)
     )
-    assert big[32].shape == (30, 32) and np.isfinite(big[32]).all()  # d > rows
+    assert big[32][0].shape == (30, 32) and np.isfinite(big[32][0]).all()  # d > rows
     r1 = contexts.randproj_features(key, x, train, (8,))
     r2 = contexts.randproj_features(key, x, train, (8,))
-    np.testing.assert_array_equal(r1[8], r2[8])
+    np.testing.assert_array_equal(r1[8][0], r2[8][0])
     with pytest.raises(ValueError, match="exceeds"):
         contexts.pca_features(x, train, (17,))
+
+
+def test_views_share_view_zeros_transform(key):
+    """Other views go through view 0's scale, centring and projection, and adding
+    views leaves view 0's features bitwise as they were."""
+    rng = np.random.default_rng(2)
+    x = np.abs(rng.normal(size=(30, 16)))
+    extra = np.abs(rng.normal(size=(30, 2, 16)))
+    train = np.arange(30) < 20
+    first, views = contexts.normalise_views(x, extra, train)
+    np.testing.assert_array_equal(first, contexts.normalise(x, train))
+    assert views.shape == (30, 3, 16)
+    np.testing.assert_array_equal(views[:, 0], first)
+    scale = contexts.norm_scale(x, train)
+    np.testing.assert_allclose(views[:, 1:], extra * scale, rtol=1e-6)
+    # A view equal to view 0 maps to the same context in every variant.
+    same = np.stack([x, x], axis=1)
+    for variant in (
+        contexts.pca_features(x, train, (4,), extra=same),
+        contexts.randproj_features(key, x, train, (4,), extra=same),
+    ):
+        feats, views = variant[4]
+        np.testing.assert_allclose(views[:, 1], feats, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(views[:, 2], feats, rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(
+        contexts.pca_features(x, train, (4,), extra=same)[4][0],
+        contexts.pca_features(x, train, (4,))[4][0],
+    )
 
 
 def _ctx(features, food, split, pred):
@@ -37,6 +66,7 @@ def _ctx(features, food, split, pred):
         seen=np.ones(n, bool),
         split=np.asarray(split),
         pred_success=pred,
+        views=np.asarray(features, np.float32)[:, None],
     )
 
 
@@ -124,6 +154,39 @@ def test_featurize_caches_and_excludes_unseen(tiny_table, tmp_path):
             no_cache.contexts[d].features[~unseen],
             atol=1e-6,
         )
+
+
+def test_views_are_new_contexts_of_the_same_items(tiny_table, tmp_path):
+    """Extra views are featurized by the networks trained on view 0: view 0 and
+    every network stay as with one view, the other views are distinct contexts."""
+    one = pipeline.featurize(tiny_table, tiny_spec(), None)
+    three = pipeline.featurize(tiny_table, tiny_spec(views=3), tmp_path)
+    assert not three.hits["views"]
+    for d in (4, 8):
+        for tables in ("contexts", "pca", "randproj"):
+            ctx, base = getattr(three, tables)[d], getattr(one, tables)[d]
+            assert ctx.views.shape == (len(tiny_table.food), 3, d)
+            np.testing.assert_array_equal(ctx.views[:, 0], ctx.features)
+            np.testing.assert_allclose(ctx.features, base.features, atol=1e-6)
+            assert np.isfinite(ctx.views).all()
+            gap = np.abs(ctx.views[:, 1:] - ctx.views[:, :1]).max(axis=(1, 2))
+            assert gap.max() > 0  # tiny ReLU nets map some crops to all zeros
+        np.testing.assert_array_equal(
+            one.contexts[d].views[:, 0], one.contexts[d].features
+        )
+        assert one.contexts[d].views.shape[1] == 1
+    extra, hit = pipeline.render_extra_views(
+        tiny_spec(views=3), tiny_table, "k", None, lambda n: None
+    )
+    assert extra.shape == (len(tiny_table.food), 2) + one.rgbd.shape[1:] and not hit
+    for v in range(2):  # every item is seen anew in each view
+        assert np.all(np.abs(extra[:, v] - one.rgbd).max(axis=(1, 2, 3)) > 0)
+    assert np.abs(extra[:, 1] - extra[:, 0]).max() > 0
+    again = pipeline.featurize(tiny_table, tiny_spec(views=3), tmp_path)
+    assert again.hits["views"] and again.hits["contexts"]
+    np.testing.assert_array_equal(again.contexts[8].views, three.contexts[8].views)
+    with pytest.raises(ValueError, match="views"):
+        pipeline.validate(tiny_spec(views=0), tiny_table)
 
 
 def test_bad_spec(tiny_table):
