@@ -24,19 +24,23 @@ IMPUTATIONS = ("dr", "dm")
 log = logging.getLogger(__name__)
 
 
-class TableParams(NamedTuple):
-    """Arrays of a TableEnv. N instances, S noise seeds, P schedule phases."""
+SAMPLINGS = ("pass", "replacement")
 
-    features: jax.Array  # [N, d] float32 context of each instance
+
+class TableParams(NamedTuple):
+    """Arrays of a TableEnv. N instances, V views, S noise seeds, P phases."""
+
+    features: jax.Array  # [N, d] float32 context of each instance (its view 0)
     success: jax.Array  # [N, K, S] bool simulated outcome per action and noise seed
     valid: jax.Array  # [N, K, S] bool (False: that rollout produced NaN)
     mean_loss: jax.Array  # [N, K] float32 1 - success rate over valid seeds
     phase_end: jax.Array  # [P] int32 first round after each phase
     pool: jax.Array  # [P, M] int32 instance indices of each phase (padded)
     pool_size: jax.Array  # [P] int32 valid entries of each row of pool
-    linear_loss: jax.Array  # [N] float32 expected loss of the best linear policy's arm
+    linear_loss: jax.Array  # [N, V] float32 expected loss of the best linear arm
     shown: jax.Array  # [m] int32 the instances some phase shows, ascending
     position: jax.Array  # [N] int32 row of each instance in `shown` (-1: never shown)
+    views: jax.Array  # [N, V, d] float32 every view's context; views[:, 0] = features
 
 
 def make_schedule(
@@ -92,14 +96,28 @@ def table_params(
     success: np.ndarray,
     valid: np.ndarray,
     schedule: tuple[np.ndarray, np.ndarray, np.ndarray],
+    views: np.ndarray | None = None,
 ) -> TableParams:
     """Validates shapes and builds TableParams (means over valid seeds).
 
     An instance with an action whose every rollout produced NaN has no defined
     expected loss for that action: it is left out of the schedule's pools (with
     a warning), and a phase left with no instance is an error.
+
+    Args:
+      features: [N, d] context of each instance (view 0).
+      success, valid: [N, K, S] bool outcome table.
+      schedule: make_schedule's (phase_end, pool, pool_size).
+      views: [N, V, d] contexts of every rendered view (views[:, 0] must equal
+        features); None: one view.
     """
     features = np.asarray(features, np.float32)
+    views = features[:, None] if views is None else np.asarray(views, np.float32)
+    if views.ndim != 3 or views.shape[::2] != features.shape:
+        raise ValueError(
+            f"views must be [N, V, d] for features [N, d]; got {views.shape} and "
+            f"{features.shape}"
+        )
     success, valid = np.asarray(success, bool), np.asarray(valid, bool)
     if features.ndim != 2 or success.ndim != 3 or success.shape != valid.shape:
         raise ValueError(
@@ -115,7 +133,7 @@ def table_params(
     phase_end, pool, pool_size = schedule
     pool, pool_size = _drop_undefined(pool, pool_size, usable_instances(valid))
     shown = np.unique(np.concatenate([p[:n] for p, n in zip(pool, pool_size)]))
-    linear = best_linear_loss(features, 1.0 - rate, shown)
+    linear = view_linear_loss(views, 1.0 - rate, shown)
     position = np.full(features.shape[0], -1, np.int32)
     position[shown] = np.arange(shown.size, dtype=np.int32)
     return TableParams(
@@ -129,6 +147,7 @@ def table_params(
         jnp.asarray(linear, jnp.float32),
         jnp.asarray(shown, jnp.int32),
         jnp.asarray(position),
+        jnp.asarray(views),
     )
 
 
@@ -190,29 +209,106 @@ def best_linear_loss(
     return mean_loss[np.arange(len(features)), arm]
 
 
-def make_table_env(dim: int, num_arms: int = 6) -> Env:
-    """Each round: an instance drawn from the current phase's pool, its context,
+def view_linear_loss(
+    views: np.ndarray, mean_loss: np.ndarray, fit_rows: np.ndarray
+) -> np.ndarray:
+    """``best_linear_loss`` of every view: [N, V], the policy fitted on view 0.
+
+    The fit reads view 0 of the fitted instances (as with one view); each view's
+    context then picks its own arm, since that is what a learner sees.
+    """
+    n, num_views, d = views.shape
+    stacked = np.swapaxes(views, 0, 1).reshape(num_views * n, d)  # view-major rows
+    loss = np.tile(mean_loss, (num_views, 1))
+    return best_linear_loss(stacked, loss, fit_rows).reshape(num_views, n).T
+
+
+def pass_slot(key: jax.Array, n: jax.Array, size: jax.Array, width: int) -> tuple:
+    """Slot of the n-th draw from a pool of `size` shown once per pass.
+
+    Pass p = n // size is a permutation of the pool's slots drawn from
+    ``fold_in(key, p)`` (sorting uniform draws; padding slots sort last), so
+    within a pass no slot repeats and every pass is drawn anew. Stateless: the
+    round counter and the run's key fix it, so chunking and vmap change nothing.
+    A round sorts `width` numbers (M of the pool, a few hundred).
+
+    Args:
+      key: this phase's key of the run.
+      n: [] int32 rounds this phase has shown before this one.
+      size: [] int32 valid slots of the pool.
+      width: M, the pool's padded width (static).
+
+    Returns:
+      (slot [] int32 in [0, size), pass [] int32).
+    """
+    pass_index = n // size
+    u = jax.random.uniform(jax.random.fold_in(key, pass_index), (width,))
+    u = jnp.where(jnp.arange(width) < size, u, jnp.inf)
+    return jnp.argsort(u)[n % size].astype(jnp.int32), pass_index
+
+
+def make_table_env(dim: int, num_arms: int = 6, sampling: str = "pass") -> Env:
+    """Each round: an instance of the current phase's pool, one view's context,
     and the binary outcome of the chosen action under a drawn noise seed.
 
     Phases repeat cyclically when the horizon outlasts the schedule.
+
+    Args:
+      dim: context width d.
+      num_arms: K.
+      sampling: "pass" (the robot's problem: every attempt is a new item; each
+        learner sees the phase's instances in its own random order, each at most
+        once per pass, and pass p shows an instance in the p-th view of its own
+        random order of views, so a context repeats only after V passes) or
+        "replacement" (each round draws an instance uniformly, view 0; the
+        learner may meet the same context many times).
     """
+    if sampling not in SAMPLINGS:
+        raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
 
     def reset(key, params):
-        del key, params
-        return ()
+        del params
+        return key if sampling == "pass" else ()
 
-    def observe(key, params: TableParams, state, t):
-        del state
+    def pick_replacement(key, params: TableParams, t):
         cycle = t % params.phase_end[-1]
         phase = jnp.searchsorted(params.phase_end, cycle, side="right")
         slot = jax.random.randint(key, (), 0, params.pool_size[phase], jnp.int32)
+        return params.pool[phase, slot], jnp.zeros((), jnp.int32)
+
+    def pick_pass(run_key, params: TableParams, t):
+        total = params.phase_end[-1]
+        cycle = t % total
+        phase = jnp.searchsorted(params.phase_end, cycle, side="right")
+        start = jnp.where(phase > 0, params.phase_end[jnp.maximum(phase - 1, 0)], 0)
+        # rounds of this phase in earlier cycles of the schedule, then this cycle's
+        n = (t // total) * (params.phase_end[phase] - start) + (cycle - start)
+        key_phase = jax.random.fold_in(run_key, phase)
+        slot, pass_index = pass_slot(
+            jax.random.fold_in(key_phase, 0),
+            n,
+            params.pool_size[phase],
+            params.pool.shape[1],
+        )
         inst = params.pool[phase, slot]
+        num_views = params.views.shape[1]
+        order = jax.random.permutation(
+            jax.random.fold_in(jax.random.fold_in(key_phase, 1), inst), num_views
+        )
+        return inst, order[pass_index % num_views].astype(jnp.int32)
+
+    def observe(key, params: TableParams, state, t):
+        if sampling == "pass":
+            inst, view = pick_pass(state, params, t)
+        else:
+            inst, view = pick_replacement(key, params, t)
+        num_views = params.views.shape[1]
         return Round(
-            params.features[inst],
+            params.views[inst, view],
             params.mean_loss[inst],
             inst,
-            params.linear_loss[inst],
-            params.position[inst],
+            params.linear_loss[inst, view],
+            params.position[inst] * num_views + view,
         )
 
     def loss(key, params: TableParams, state, rnd: Round, action):
@@ -222,7 +318,9 @@ def make_table_env(dim: int, num_arms: int = 6) -> Env:
         return 1.0 - params.success[rnd.info, action, seed].astype(jnp.float32)
 
     def context_pool(params: TableParams):
-        return np.asarray(params.features)[np.asarray(params.shown)]
+        # rows (shown instance, view), view fastest: Round.index above
+        views = np.asarray(params.views)[np.asarray(params.shown)]
+        return views.reshape(-1, views.shape[-1])
 
     return Env(num_arms, dim, reset, observe, loss, context_pool)
 
@@ -367,14 +465,18 @@ def build_table(
     table = command.outcome_table(env_cfg, cache_dir, {})
     ctx = command.context_table(env_cfg, table, dim, cache_dir, {})
     order = np.argsort(np.asarray(ctx.instance))
+    sampling = str(env_cfg.get("sampling", "pass"))
+    if sampling not in SAMPLINGS:
+        raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
     features = np.asarray(ctx.features, np.float32)[order]
+    views = np.asarray(ctx.views, np.float32)[order]
     seen = np.asarray(ctx.seen, bool)[order]
     phases = env_cfg.get("phases", None) or ((tuple(table.food_names), 1),)
     allowed = ~seen if show == "unseen" else None
     schedule = make_schedule(table.food, table.food_names, phases, allowed)
-    params = table_params(features, table.success, table.valid, schedule)
+    params = table_params(features, table.success, table.valid, schedule, views)
     prior = None
     if bool(env_cfg.get("warm_start", True)) and seen.any():
         key = jax.random.key(int(env_cfg.get("seed", 0)))
         prior = warm_start_prior(key, params, seen)
-    return make_table_env(dim, num_arms), params, prior
+    return make_table_env(dim, num_arms, sampling), params, prior

@@ -74,7 +74,9 @@ def live_params(
     )
 
 
-def make_live_env(attempt: Callable, dim: int, num_arms: int = 6) -> Env:
+def make_live_env(
+    attempt: Callable, dim: int, num_arms: int = 6, sampling: str = "pass"
+) -> Env:
     """Env whose loss is the outcome of a skewering rollout of the chosen action.
 
     Args:
@@ -83,12 +85,13 @@ def make_live_env(attempt: Callable, dim: int, num_arms: int = 6) -> Env:
         instances use (a learner batch sees mixed foods).
       dim: context width d.
       num_arms: K (6).
+      sampling: how rounds draw instances (env.make_table_env).
 
     Returns:
       An Env over LiveParams; observe is TableEnv's, so rounds, contexts and
       expected losses are the table's for the same keys.
     """
-    table_env = make_table_env(dim, num_arms)
+    table_env = make_table_env(dim, num_arms, sampling)
 
     def reset(key, params: LiveParams):
         return table_env.reset(key, params.table)
@@ -150,4 +153,5 @@ def build_live(
     scn = scene_lib.make_scene(spec.scene)
     attempt = skewer.make_attempt(scn, sim_params)
     params = live_params(table, instances, outcomes.table_noise_key(spec), noise)
-    return make_live_env(attempt, dim, num_arms), params, prior
+    sampling = str(env_cfg.get("sampling", "pass"))
+    return make_live_env(attempt, dim, num_arms, sampling), params, prior

@@ -38,19 +38,94 @@ def test_schedule_phases_and_errors():
         make_schedule(food, NAMES, [("apple", 3)], allowed=food != 0)
 
 
-def test_rounds_follow_the_schedule_and_means():
+@pytest.mark.parametrize("sampling", ["pass", "replacement"])
+def test_rounds_follow_the_schedule_and_means(sampling):
     food, success, valid, features = small_table()
     sched = make_schedule(food, NAMES, [("apple", 2), ("banana_ripe", 3)])
     params = table_params(features, success, valid, sched)
     rate = (success & valid).sum(2) / valid.sum(2)
     np.testing.assert_allclose(params.mean_loss, 1 - rate, atol=1e-6)
-    env = make_table_env(3)
+    env = make_table_env(3, sampling=sampling)
+    state = env.reset(jax.random.key(7), params)
     shown = []
     for t in range(7):
         key_observe, _ = round_keys(jax.random.key(1), jnp.int32(t))
-        shown.append(int(env.observe(key_observe, params, (), jnp.int32(t)).info))
+        shown.append(int(env.observe(key_observe, params, state, jnp.int32(t)).info))
     foods = food[shown]
     np.testing.assert_array_equal(foods, [0, 0, 2, 2, 2, 0, 0])  # cycles
+
+
+def _shown(env, params, keys, horizon):
+    """(instance [L, T], view [L, T]) that L runs (reset keys) are shown."""
+
+    def run(key):
+        state = env.reset(key, params)
+        rounds = jax.vmap(lambda t: env.observe(jax.random.key(0), params, state, t))(
+            jnp.arange(horizon, dtype=jnp.int32)
+        )
+        return rounds.info, rounds.index
+
+    return jax.vmap(run)(keys)
+
+
+def test_fresh_items_no_context_twice_within_a_pass():
+    """Pass sampling: within a pass of a phase's pool no instance repeats; pass p
+    shows each instance in a new view until all V are used; runs differ."""
+    food, success, valid, features = small_table()
+    rng = np.random.default_rng(3)
+    views = features[:, None] + 0.01 * rng.normal(size=(12, 3, 3)).astype(np.float32)
+    views[:, 0] = features
+    sched = make_schedule(food, NAMES, [("apple", 12), ("carrot", 2)])
+    params = table_params(features, success, valid, sched, views)
+    env = make_table_env(3)
+    keys = jax.random.split(jax.random.key(3), 64)
+    inst, index = map(np.asarray, _shown(env, params, keys, 28))  # 2 cycles
+    apple = np.concatenate([inst[:, :12], inst[:, 14:26]], axis=1)  # 24 draws
+    apple_index = np.concatenate([index[:, :12], index[:, 14:26]], axis=1)
+    assert set(np.unique(apple)) == {0, 1, 2, 3}
+    for run in range(64):
+        for p in range(6):  # passes of 4 over the 4 apple instances
+            assert sorted(apple[run, 4 * p : 4 * p + 4]) == [0, 1, 2, 3]
+        for p in range(2):  # 3 views: no (instance, view) twice in 3 passes
+            chunk = apple_index[run, 12 * p : 12 * p + 12]
+            assert len(set(chunk.tolist())) == 12
+    assert len({tuple(r) for r in apple[:, :4].tolist()}) > 10  # own orders
+    pool = env.context_pool(params)
+    assert pool.shape == (8 * 3, 3)
+    state = env.reset(keys[0], params)
+    for t in range(28):
+        rnd = env.observe(jax.random.key(0), params, state, jnp.int32(t))
+        np.testing.assert_array_equal(pool[int(rnd.index)], rnd.context)
+        view = int(rnd.index) % 3
+        np.testing.assert_array_equal(rnd.context, views[int(rnd.info), view])
+        np.testing.assert_allclose(
+            float(rnd.linear_loss), float(params.linear_loss[rnd.info, view])
+        )
+
+
+def test_replacement_is_the_uniform_draw_of_one_view():
+    """sampling="replacement" draws each round's slot uniformly from the round
+    key, view 0, exactly as the table env always did."""
+    food, success, valid, features = small_table()
+    sched = make_schedule(food, NAMES, [("apple", 2), ("banana_ripe", 3)])
+    params = table_params(features, success, valid, sched)
+    env = make_table_env(3, sampling="replacement")
+    assert env.reset(jax.random.key(0), params) == ()
+    for t in range(10):
+        key_observe, _ = round_keys(jax.random.key(1), jnp.int32(t))
+        rnd = env.observe(key_observe, params, (), jnp.int32(t))
+        phase = int(np.searchsorted(np.asarray(params.phase_end), t % 5, "right"))
+        slot = jax.random.randint(
+            key_observe, (), 0, params.pool_size[phase], jnp.int32
+        )
+        inst = int(params.pool[phase, slot])
+        assert int(rnd.info) == inst
+        np.testing.assert_array_equal(rnd.context, features[inst])
+        assert int(rnd.index) == int(params.position[inst])
+    with pytest.raises(ValueError, match="sampling"):
+        make_table_env(3, sampling="bootstrap")
+    with pytest.raises(ValueError, match="views"):
+        table_params(features, success, valid, sched, features[:, None, :2])
 
 
 def test_invalid_rollouts_are_never_drawn():
@@ -61,11 +136,12 @@ def test_invalid_rollouts_are_never_drawn():
         features, success, valid, make_schedule(food, NAMES, [("apple", 1)])
     )
     env = make_table_env(3)
-    rnd = env.observe(jax.random.key(0), params, (), jnp.int32(0))._replace(
+    state = env.reset(jax.random.key(1), params)
+    rnd = env.observe(jax.random.key(0), params, state, jnp.int32(0))._replace(
         info=jnp.int32(0)
     )
     keys = jax.random.split(jax.random.key(2), 200)
-    losses = jax.vmap(lambda k: env.loss(k, params, (), rnd, jnp.int32(0)))(keys)
+    losses = jax.vmap(lambda k: env.loss(k, params, state, rnd, jnp.int32(0)))(keys)
     assert float(losses.min()) == 1.0
 
 
@@ -93,7 +169,10 @@ def test_table_builder_from_cached_stages(monkeypatch):
     table = SimpleNamespace(success=success, valid=valid, food=food, food_names=NAMES)
     order = np.arange(12)[::-1]
     ctx = SimpleNamespace(
-        features=features[order], instance=order, seen=food[order] < 2
+        features=features[order],
+        views=features[order][:, None],
+        instance=order,
+        seen=food[order] < 2,
     )
     monkeypatch.setattr(command, "outcome_table", lambda cfg, cache, flags: table)
     monkeypatch.setattr(command, "context_table", lambda cfg, t, d, cache, f: ctx)
@@ -115,7 +194,7 @@ def test_regret_against_best_linear_policy():
     )
     # features are near one-hot per food: the best linear policy is each food's best
     mean = np.asarray(params.mean_loss)
-    np.testing.assert_allclose(params.linear_loss, mean.min(axis=1), atol=0.2)
+    np.testing.assert_allclose(params.linear_loss[:, 0], mean.min(axis=1), atol=0.2)
     run = jax.jit(
         make_run(
             bandits.make("linucb", 6, 3), make_table_env(3), 200, checkpoints=(200,)
@@ -141,7 +220,8 @@ def test_instances_without_a_valid_rollout_leave_the_schedule(caplog):
         table_params(features, success, valid, sched)
 
 
-def test_context_pool_rows_and_pooled_learners():
+@pytest.mark.parametrize("sampling", ["pass", "replacement"])
+def test_context_pool_rows_and_pooled_learners(sampling):
     """The pool holds the instances the schedule shows; Round.index is the row
     of the round's context in it, and a pooled grid takes the dense one's actions."""
     from mjx_bite.sweep import build_grid
@@ -152,11 +232,12 @@ def test_context_pool_rows_and_pooled_learners():
     params = table_params(features, success, valid, sched)
     np.testing.assert_array_equal(params.shown, [0, 1, 2, 3, 8, 9, 10, 11])
     assert (np.asarray(params.position)[4:8] == -1).all()
-    env = make_table_env(3)
+    env = make_table_env(3, sampling=sampling)
     pool = env.context_pool(params)
+    state = env.reset(jax.random.key(4), params)
     for t in range(7):
         key_observe, _ = round_keys(jax.random.key(1), jnp.int32(t))
-        rnd = env.observe(key_observe, params, (), jnp.int32(t))
+        rnd = env.observe(key_observe, params, state, jnp.int32(t))
         np.testing.assert_array_equal(pool[int(rnd.index)], rnd.context)
         assert int(params.shown[rnd.index]) == int(rnd.info)
     grid = build_grid("linucb", dict(alpha=(0.1, 2.0)), num_seeds=4)
