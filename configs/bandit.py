@@ -40,7 +40,9 @@ def get_config(variant: str = "linucb") -> config_dict.ConfigDict:
             update_form="auto",
         )
     )
-    cfg.warm_start = False
+    # Warm start from the environment's earlier data (its one flag): form
+    # "weighted" | "published" | "none"; strength = attempts per arm it weighs as.
+    cfg.prior = config_dict.ConfigDict(dict(form="none", strength=float("inf")))
     cfg.env = config_dict.ConfigDict(
         dict(name="synthetic", seed=0, pool_size=512, scale=4.0)
     )

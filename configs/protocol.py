@@ -46,7 +46,12 @@ def get_config() -> config_dict.ConfigDict:
     cfg.num_seeds = 1000
     cfg.seed = 0
     # learners start from uniformly logged attempts on seen foods (docs/protocol.md)
-    cfg.warm_start = True
+    # Warm start from uniformly logged attempts on seen foods (its one flag):
+    # form "weighted" | "published" | "none"; strength = attempts per arm.
+    cfg.prior = config_dict.ConfigDict(dict(form="weighted", strength=float("inf")))
     cfg.prior_rows_per_instance = 1
+    # "pass": every attempt is a new item (each instance once per pass, a new view
+    # each pass); "replacement": instances drawn uniformly, view 0
+    cfg.sampling = "pass"
     cfg.memory_budget_gb = 0.0  # per chunk; 0: half the device memory
     return cfg

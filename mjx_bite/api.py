@@ -57,7 +57,7 @@ def execute_sweep(
             num_arms=num_arms,
             cache_dir=cache,
             horizon=horizon,
-            warm_start=spec.warm_start,
+            prior_form=spec.prior_form,
         )
         for name in spec.algorithms:
             bandit = bandits.make_for_runner(

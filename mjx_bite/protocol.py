@@ -89,6 +89,7 @@ def protocol_params(
     food_names: Sequence[str],
     phases: Sequence[tuple[str, int]] = PHASES,
     allowed: np.ndarray | None = None,
+    views: np.ndarray | None = None,
 ) -> TableParams:
     """TableParams of the protocol schedule (no cycling: T = total attempts).
 
@@ -98,13 +99,14 @@ def protocol_params(
       food_names: names of the table's foods.
       phases: the 4 protocol phases [(food, attempts), ...].
       allowed: [N] bool instances that may be shown (default all).
+      views: [N, V, d] contexts of every view (default: features alone).
 
     Returns:
       TableParams; unknown food names raise ValueError (make_schedule).
     """
     phases = check_phases(phases)
     schedule = make_schedule(np.asarray(food), food_names, phases, allowed)
-    return table_params(features, success, valid, schedule)
+    return table_params(features, success, valid, schedule, views)
 
 
 def protocol_inputs(table, ctx, phases, backgrounds) -> tuple:
@@ -131,6 +133,7 @@ def protocol_inputs(table, ctx, phases, backgrounds) -> tuple:
         table.food_names,
         phases,
         allowed,
+        views=np.asarray(ctx.views, np.float32)[order],
     )
     return params, seen, allowed
 
@@ -211,6 +214,7 @@ def run_protocol(
     prior: Prior | None = None,
     base_seed: int = 0,
     memory_budget: int | None = None,
+    sampling: str = "pass",
 ) -> ProtocolRecord:
     """Runs every learner setting for `num_seeds` seeds on the schedule of params.
 
@@ -226,6 +230,7 @@ def run_protocol(
       prior: warm start shared by all learners, or None.
       base_seed: learner keys are fold_in(key(base_seed), seed).
       memory_budget: bytes per chunk (default: half the device memory).
+      sampling: how rounds draw a phase's instances (envs.table.make_table_env).
 
     Returns:
       ProtocolRecord with [G, S, T] arrays.
@@ -240,7 +245,7 @@ def run_protocol(
         bandits.validate_hyper(lr.alpha, reg, lr.epsilon, lr.gamma, lr.strength)
     if int(num_seeds) < 1:
         raise ValueError(f"num_seeds must be >= 1, got {num_seeds}")
-    env = make_table_env(dim, int(params.success.shape[1]))
+    env = make_table_env(dim, int(params.success.shape[1]), sampling)
     out = [None] * len(learners)
     for name in dict.fromkeys(lr.algorithm for lr in learners):
         idx = [g for g, lr in enumerate(learners) if lr.algorithm == name]

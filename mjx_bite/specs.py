@@ -13,6 +13,7 @@ import numpy as np
 
 from mjx_bite import bandits, envs
 from mjx_bite.constants import BACKGROUNDS
+from mjx_bite.envs.table import SAMPLINGS
 from mjx_bite.inputs import SimSpec
 
 
@@ -112,6 +113,7 @@ def featurizer_spec(config: Any):
         train=fill(train.TrainConfig, config.train, "featurizer.train"),
         render_chunk=int(config.render_chunk),
         alternatives=bool(config.alternatives),
+        views=int(config.get("views", 1)),
     )
 
 
@@ -132,8 +134,9 @@ class ProtocolSpec(NamedTuple):
     num_seeds: int
     seed: int
     backgrounds: tuple[str, ...]
-    warm_start: bool
+    prior_form: str  # "weighted" | "published" | "none" (no warm start)
     prior_rows: int
+    sampling: str  # "pass" (fresh items) or "replacement"
     memory_budget: int | None
     sim: SimSpec | None = None
     featurizer: Any = None  # FeaturizerSpec or None
@@ -144,13 +147,17 @@ def protocol_spec(config: Any) -> ProtocolSpec:
     from mjx_bite import protocol
 
     phases = protocol.check_phases([(str(f), int(n)) for f, n in config.phases])
+    prior_form, strength = prior_settings(config.prior, "prior")
+    sampling = str(config.sampling)
+    if sampling not in SAMPLINGS:
+        raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
     learners = tuple(
         protocol.Learner(
             str(lr.algorithm),
             float(lr.alpha),
             float(lr.epsilon),
             float(lr.get("gamma", 1.0)),  # dlinucb / degreedy only
-            float(lr.get("strength", float("inf"))),  # the prior's weight
+            float(lr.get("strength", strength)),  # the prior's weight
         )
         for lr in config.learners
     )
@@ -179,14 +186,35 @@ def protocol_spec(config: Any) -> ProtocolSpec:
         num_seeds=int(config.num_seeds),
         seed=int(config.seed),
         backgrounds=tuple(str(b) for b in config.backgrounds),
-        warm_start=bool(config.warm_start),
+        prior_form=prior_form,
         prior_rows=int(config.prior_rows_per_instance),
+        sampling=sampling,
         memory_budget=int(float(config.memory_budget_gb) * 1024**3) or None,
         sim=sim_spec(config.sim) if "sim" in config else None,
         featurizer=featurizer_spec(config.featurizer)
         if "featurizer" in config
         else None,
     )
+
+
+def prior_settings(prior: Any, where: str) -> tuple[str, float]:
+    """(form, strength) of a config's warm start (its one flag: form "none" is off).
+
+    form: "weighted" (logged rows weighted 1/p, as the updates), "published" (the
+    original code's warm start) or "none"; strength: the prior's weight in
+    attempts per arm (inf: as built). Raises ValueError naming a bad value.
+    """
+    form = str(prior.form)
+    if form not in bandits.PRIOR_FORMS:
+        raise ValueError(
+            f"{where}.form: unknown {form!r}; choose from {bandits.PRIOR_FORMS}"
+        )
+    strength = float(prior.strength)
+    if not strength > 0:
+        raise ValueError(
+            f"{where}.strength must be > 0 (inf keeps the prior), got {strength}"
+        )
+    return form, strength
 
 
 def check_algorithm(name: str, where: str) -> None:
@@ -233,7 +261,7 @@ class SweepSpec(NamedTuple):
     num_arms: int
     hyper: Any  # bandits.Hyper of the values an axis does not set
     options: dict  # static learner options (factory keywords)
-    warm_start: bool  # learners start from the environment's prior
+    prior_form: str  # the environment's warm start: "weighted" | "published" | "none"
     env_name: str
     env: Any  # the environment's spec (envs.REGISTRY[env_name].spec)
     chunk_size: int | None
@@ -255,12 +283,13 @@ def sweep_spec(cfg: Any) -> SweepSpec:
     if int(cfg.num_seeds) < 1:
         raise ValueError(f"num_seeds must be >= 1, got {cfg.num_seeds}")
     hp = cfg.base.hparams
+    prior_form, strength = prior_settings(cfg.base.prior, "base.prior")
     hyper = bandits.Hyper(
         alpha=float(hp.alpha),
         reg=float(hp.reg),
         epsilon=float(hp.epsilon),
         gamma=float(hp.get("gamma", 1.0)),
-        strength=float(hp.get("strength", float("inf"))),
+        strength=strength,  # axes.strength sweeps it
     )
     bandits.validate_hyper(*hyper)
     for name in cfg.algorithms:  # static options (e.g. update_form): no tracing
@@ -285,7 +314,7 @@ def sweep_spec(cfg: Any) -> SweepSpec:
         num_arms=num_arms,
         hyper=hyper,
         options=cfg.base.options.to_dict(),
-        warm_start=bool(cfg.base.warm_start),
+        prior_form=prior_form,
         env_name=str(cfg.base.env.name),
         env=env_spec(cfg.base.env, dims, num_arms, horizon),
         chunk_size=int(cfg.chunk_size) or None,

@@ -19,7 +19,7 @@ def get_config() -> config_dict.ConfigDict:
     cfg = config_dict.ConfigDict()
     cfg.base = load_sibling(__file__, "../configs/bandit.py")
     cfg.base.horizon = 1000  # the published study: one pass over 1681 logged rows
-    cfg.base.warm_start = True
+    cfg.base.prior.form = "weighted"
     featurizer = load_sibling(__file__, "../configs/featurizer.py")
     sim = featurizer.sim
     del featurizer["sim"]

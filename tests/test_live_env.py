@@ -111,10 +111,11 @@ def shown_instances(params, keys):
     env = make_table_env(len(FOODS))
 
     def one(key):
-        _, key_rounds, _ = split_run_key(key)
+        key_reset, key_rounds, _ = split_run_key(key)
+        state = env.reset(key_reset, params)
         ts = jnp.arange(ROUNDS, dtype=jnp.int32)
         return jax.vmap(
-            lambda t: env.observe(round_keys(key_rounds, t)[0], params, (), t).info
+            lambda t: env.observe(round_keys(key_rounds, t)[0], params, state, t).info
         )(ts)
 
     return np.asarray(jax.vmap(one)(keys))

@@ -181,6 +181,7 @@ class FakeContexts(NamedTuple):
     instance: np.ndarray
     seen: np.ndarray
     background: np.ndarray
+    views: np.ndarray
 
 
 def small_config(dim=4):
@@ -205,7 +206,11 @@ def test_command_writes_summary_and_plot(tmp_path):
     table = FakeTable(success, valid, food, NAMES)
     order = np.arange(12)[::-1]  # contexts in another row order than the table
     ctx = FakeContexts(
-        features[order], order, (food == 0)[order], np.full(12, "isolated")
+        features[order],
+        order,
+        (food == 0)[order],
+        np.full(12, "isolated"),
+        features[order][:, None],
     )
     command.run(small_config(), tmp_path, tmp_path / "cache", table, ctx)
     summary = pd.read_csv(tmp_path / "protocol_summary.csv")

@@ -51,8 +51,15 @@ def run(config, out_dir: pathlib.Path, cache_dir, table=None, contexts=None) -> 
     )
     key = jax.random.key(s.seed)
     prior = None
-    if s.warm_start:
-        prior = warm_start_prior(jax.random.fold_in(key, 1), params, seen, s.prior_rows)
+    if s.prior_form != "none":
+        prior = warm_start_prior(
+            jax.random.fold_in(key, 1),
+            params,
+            seen,
+            s.prior_rows,
+            form=s.prior_form,
+            food=np.asarray(table.food),
+        )
     record = protocol.run_protocol(
         params,
         s.dim,
@@ -62,6 +69,7 @@ def run(config, out_dir: pathlib.Path, cache_dir, table=None, contexts=None) -> 
         prior=prior,
         base_seed=s.seed,
         memory_budget=s.memory_budget,
+        sampling=s.sampling,
     )
     rows = protocol.summary_rows(record, s.learners, s.reg, s.dim, s.phases)
     summary = pd.DataFrame(rows, columns=list(protocol.SUMMARY_COLUMNS))

@@ -3,7 +3,7 @@
 Each environment module defines a Spec NamedTuple (its fields and their
 defaults: the default config), ``validate(spec, dims, num_arms, horizon)``
 (a ValueError naming the field, before any compute) and
-``make(spec, dim, *, num_arms, cache_dir, horizon, warm_start) -> (Env, params,
+``make(spec, dim, *, num_arms, cache_dir, horizon, prior_form) -> (Env, params,
 prior or None)``. REGISTRY collects them by name, like MuJoCo Playground's
 registries; ``mjx_bite.specs.env_spec`` turns a config's ``env`` into a Spec.
 """

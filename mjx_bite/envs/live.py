@@ -75,7 +75,9 @@ def live_params(
     )
 
 
-def make_live_env(attempt: Callable, dim: int, num_arms: int = 6) -> Env:
+def make_live_env(
+    attempt: Callable, dim: int, num_arms: int = 6, sampling: str = "pass"
+) -> Env:
     """Env whose loss is the outcome of a skewering rollout of the chosen action.
 
     Args:
@@ -84,12 +86,13 @@ def make_live_env(attempt: Callable, dim: int, num_arms: int = 6) -> Env:
         instances use (a learner batch sees mixed foods).
       dim: context width d.
       num_arms: K (6).
+      sampling: how rounds draw instances (env.make_table_env).
 
     Returns:
       An Env over LiveParams; observe is TableEnv's, so rounds, contexts and
       expected losses are the table's for the same keys.
     """
-    table_env = make_table_env(dim, num_arms)
+    table_env = make_table_env(dim, num_arms, sampling)
 
     def reset(key, params: LiveParams):
         return table_env.reset(key, params.table)
@@ -125,6 +128,7 @@ class LiveSpec(NamedTuple):
     phases: tuple | None = None
     show: str = "all"
     seed: int = 0
+    sampling: str = "pass"
     noise: str = "table"  # "table" or "fresh" (see the module docstring)
 
 
@@ -169,4 +173,4 @@ def make(
     params = live_params(
         table, instances, outcomes.table_noise_key(sim.table), spec.noise
     )
-    return make_live_env(attempt, dim, num_arms), params, prior
+    return make_live_env(attempt, dim, num_arms, spec.sampling), params, prior

@@ -154,7 +154,7 @@ def make(
     spec.horizon, when set, stands in for a run's horizon (checked against the
     number of rows).
     """
-    del unused  # cache_dir, warm_start: the data is the file, no prior
+    del unused  # cache_dir, prior_form: the data is the file, no prior
     from mjx_bite.logged import load_logged
 
     path = os.path.expanduser(str(spec.path))

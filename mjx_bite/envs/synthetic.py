@@ -97,7 +97,7 @@ def validate(spec: SyntheticSpec, dims, num_arms: int, horizon: int) -> None:
 
 def make(spec: SyntheticSpec, dim: int, *, num_arms: int = 6, **unused):
     """(Env, SyntheticParams, None): the pool and weights from key(spec.seed)."""
-    del unused  # cache_dir, horizon, warm_start: nothing cached, no prior
+    del unused  # cache_dir, horizon, prior_form: nothing cached, no prior
     env, params = make_synthetic(
         jax.random.key(int(spec.seed)),
         dim,
