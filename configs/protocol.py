@@ -54,4 +54,24 @@ def get_config() -> config_dict.ConfigDict:
     # each pass); "replacement": instances drawn uniformly, view 0
     cfg.sampling = "pass"
     cfg.memory_budget_gb = 0.0  # per chunk; 0: half the device memory
+    # The frontier (DIR/protocol_frontier.csv, .png): every prior form x strength x
+    # learner below on the same seeds; forms=() skips it.
+    cfg.frontier = config_dict.ConfigDict(
+        dict(
+            forms=("published", "weighted", "none"),
+            strengths=(1.0, 3.0, 10.0, 30.0, 100.0, float("inf")),
+            learners=tuple(
+                config_dict.ConfigDict(dict(algorithm=a, alpha=al, epsilon=e, gamma=g))
+                for a, al, e, g in (
+                    ("linucb", 0.05, 0.0, 1.0),
+                    ("linucb", 0.3, 0.0, 1.0),
+                    ("egreedy", 0.0, 0.0, 1.0),
+                    ("egreedy", 0.0, 0.1, 1.0),
+                    ("dlinucb", 0.05, 0.0, 0.9),
+                    ("lints", 0.05, 0.0, 1.0),
+                )
+            ),
+            num_seeds=1000,
+        )
+    )
     return cfg

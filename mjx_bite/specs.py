@@ -140,6 +140,7 @@ class ProtocolSpec(NamedTuple):
     memory_budget: int | None
     sim: SimSpec | None = None
     featurizer: Any = None  # FeaturizerSpec or None
+    frontier: Any = None  # frontier.FrontierSetup, or None (no frontier)
 
 
 def protocol_spec(config: Any) -> ProtocolSpec:
@@ -151,16 +152,7 @@ def protocol_spec(config: Any) -> ProtocolSpec:
     sampling = str(config.sampling)
     if sampling not in SAMPLINGS:
         raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
-    learners = tuple(
-        protocol.Learner(
-            str(lr.algorithm),
-            float(lr.alpha),
-            float(lr.epsilon),
-            float(lr.get("gamma", 1.0)),  # dlinucb / degreedy only
-            float(lr.get("strength", strength)),  # the prior's weight
-        )
-        for lr in config.learners
-    )
+    learners = _learners(config.learners, strength, float(config.reg), "learners")
     if not learners:
         raise ValueError("learners: at least one learner setting is needed")
     dim = int(config.dim)
@@ -173,11 +165,6 @@ def protocol_spec(config: Any) -> ProtocolSpec:
         raise ValueError(f"num_seeds must be >= 1, got {config.num_seeds}")
     if int(config.prior_rows_per_instance) < 1:
         raise ValueError("prior_rows_per_instance must be >= 1")
-    for lr in learners:
-        check_algorithm(lr.algorithm, "learners")
-        bandits.validate_hyper(
-            lr.alpha, float(config.reg), lr.epsilon, lr.gamma, lr.strength
-        )
     return ProtocolSpec(
         phases=phases,
         learners=learners,
@@ -194,7 +181,52 @@ def protocol_spec(config: Any) -> ProtocolSpec:
         featurizer=featurizer_spec(config.featurizer)
         if "featurizer" in config
         else None,
+        frontier=_frontier(config.frontier, float(config.reg))
+        if "frontier" in config and tuple(config.frontier.forms)
+        else None,
     )
+
+
+def _learners(configs: Any, strength: float, reg: float, where: str) -> tuple:
+    """protocol.Learner settings, each validated by name."""
+    from mjx_bite import protocol
+
+    learners = tuple(
+        protocol.Learner(
+            str(lr.algorithm),
+            float(lr.alpha),
+            float(lr.epsilon),
+            float(lr.get("gamma", 1.0)),  # dlinucb / degreedy only
+            float(lr.get("strength", strength)),  # the prior's weight
+        )
+        for lr in configs
+    )
+    for lr in learners:
+        check_algorithm(lr.algorithm, where)
+        bandits.validate_hyper(lr.alpha, reg, lr.epsilon, lr.gamma, lr.strength)
+    return learners
+
+
+def _frontier(config: Any, reg: float):
+    """frontier.FrontierSetup of the protocol config's `frontier` block."""
+    from mjx_bite import frontier
+
+    forms = tuple(str(f) for f in config.forms)
+    for form in forms:
+        if form not in bandits.PRIOR_FORMS:
+            raise ValueError(
+                f"frontier.forms: unknown {form!r}; choose from {bandits.PRIOR_FORMS}"
+            )
+    strengths = tuple(float(s) for s in config.strengths)
+    if not strengths:
+        raise ValueError("frontier.strengths: at least one strength is needed")
+    bandits.validate_hyper(strength=np.asarray(strengths))
+    learners = _learners(config.learners, float("inf"), reg, "frontier.learners")
+    if not learners:
+        raise ValueError("frontier.learners: at least one learner setting is needed")
+    if int(config.num_seeds) < 2:
+        raise ValueError(f"frontier.num_seeds must be >= 2, got {config.num_seeds}")
+    return frontier.FrontierSetup(forms, strengths, learners, int(config.num_seeds))
 
 
 def prior_settings(prior: Any, where: str) -> tuple[str, float]:

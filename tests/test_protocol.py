@@ -189,6 +189,7 @@ def small_config(dim=4):
     cfg.unlock()
     cfg.dim, cfg.num_seeds = dim, 3
     cfg.featurizer.dims = (4, 8)
+    cfg.frontier.num_seeds, cfg.frontier.strengths = 3, (2.0, float("inf"))
     return cfg
 
 
@@ -223,6 +224,10 @@ def test_command_writes_summary_and_plot(tmp_path):
     assert len(beliefs) == 3 * 6  # unripe, ripe (twice in the phases), carrot
     with np.load(tmp_path / "protocol_actions.npz") as f:
         assert f["actions"].shape == (3, 3, 64)
+    front = pd.read_csv(tmp_path / "protocol_frontier.csv")
+    assert list(front.form.unique()) == ["published", "weighted", "none"]
+    assert len(front) == 6 * 2 * 2 + 6  # learners x strengths per form; none: one
+    assert_figure(tmp_path / "protocol_frontier.png", 840, 600)
 
 
 def test_command_rejects_bad_config_before_compute(tmp_path):

@@ -1,4 +1,4 @@
-"""Figures: regret curves, the protocol's action counts (matplotlib only)."""
+"""Figures: regret curves, the protocol's action counts and its frontier."""
 
 from __future__ import annotations
 
@@ -138,6 +138,60 @@ def plot_action_counts(
     axes[0, 0].set_ylabel("cumulative count (median, 10-90%)")
     axes[0, -1].legend(fontsize=7, loc="upper left")
     fig.suptitle(" | ".join(f"{f} x{n}" for f, n in phases), fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def plot_frontier(path: str | os.PathLike, rows: pd.DataFrame, targets: dict) -> None:
+    """The protocol frontier: carrot optimal rate against TA adoption, 95% CIs.
+
+    One point per setting (colour: prior form; marker: algorithm), the region
+    that meets the robot's figures shaded, and the settings no other setting
+    beats on both axes joined by a line.
+
+    Args:
+      path: PNG to write (atomically).
+      rows: protocol_frontier.csv's rows.
+      targets: frontier.TARGETS (seeds_ta_last5_ge80, carrot_optimal).
+    """
+    fig, ax = plt.subplots(figsize=(7, 5), dpi=120)
+    x_min, y_min = targets["seeds_ta_last5_ge80"], targets["carrot_optimal"]
+    ax.fill_between([x_min, 1.02], y_min, 1.02, color="tab:green", alpha=0.08, lw=0)
+    colours = dict(published="tab:red", weighted="tab:blue", none="tab:gray")
+    markers = dict(linucb="o", egreedy="s", dlinucb="^", degreedy="v", lints="D")
+    for (form, algo), group in rows.groupby(["form", "algorithm"], sort=False):
+        ax.errorbar(
+            group.seeds_ta_last5_ge80,
+            group.carrot_optimal_rate,
+            xerr=group.ta_last5_ci95,
+            yerr=group.carrot_ci95,
+            fmt=markers.get(algo, "o"),
+            color=colours.get(form, "k"),
+            ms=4,
+            lw=0.8,
+            alpha=0.8,
+            label=f"{form} / {algo}",
+        )
+    pts = rows[["seeds_ta_last5_ge80", "carrot_optimal_rate"]].to_numpy(float)
+    front = [
+        p for p in pts if not np.any(np.all(pts >= p, axis=1) & np.any(pts > p, axis=1))
+    ]
+    front = np.unique(np.asarray(front).reshape(-1, 2), axis=0)
+    ax.plot(front[:, 0], front[:, 1], "k-", lw=0.8, alpha=0.6)
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("share of seeds with TA in >= 4 of the last 5 ripe attempts")
+    ax.set_ylabel("carrot: rate of the best action")
+    ax.set_title("robot protocol: prior form x strength x learner (95% CIs)")
+    ax.legend(fontsize=6, loc="lower left", ncol=2)
+    save_figure(fig, path)
+
+
+def save_figure(fig, path: str | os.PathLike) -> None:
+    """Writes a figure as PNG atomically (tight layout) and closes it."""
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")

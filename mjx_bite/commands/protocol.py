@@ -7,7 +7,9 @@ protocol_summary.csv, protocol_actions.png, protocol_actions.npz (recorded
 actions [G, S, T] and optimal flags), with the warm start prior_beliefs.csv
 (per phase food and action: the prior's predicted and the true success, LinUCB's
 width sqrt(x^T A^-1 x) and the attempts the prior weighs as, 1 / x^T A^-1 x;
-see protocol.prior_beliefs), config.json and provenance.json.
+see protocol.prior_beliefs), config.json and provenance.json; with a
+`frontier` block, protocol_frontier.csv and .png (mjx_bite.frontier: every prior
+form x strength x learner, 95% CIs, which settings meet the robot's figures).
 """
 
 from __future__ import annotations
@@ -18,8 +20,8 @@ import jax
 import numpy as np
 import pandas as pd
 
-from mjx_bite import inputs, protocol, specs
-from mjx_bite.analysis.plots import plot_action_counts
+from mjx_bite import frontier, inputs, protocol, specs
+from mjx_bite.analysis.plots import plot_action_counts, plot_frontier
 from mjx_bite.envs.table import warm_start_prior
 from mjx_bite.io import atomic_save_npz, atomic_write_text, write_provenance
 
@@ -107,3 +109,29 @@ def run(config, out_dir: pathlib.Path, cache_dir, table=None, contexts=None) -> 
     )
     print(summary.to_string(index=False))
     print(f"wrote {out_dir}/protocol_summary.csv, protocol_actions.png/.npz")
+    if s.frontier is not None:
+        _write_frontier(s, params, seen, table, key, out_dir)
+
+
+def _write_frontier(s, params, seen, table, key, out_dir: pathlib.Path) -> None:
+    """DIR/protocol_frontier.csv and .png: every form x strength x learner."""
+    rows = frontier.run_frontier(
+        s.frontier,
+        params,
+        seen,
+        np.asarray(table.food),
+        jax.random.fold_in(key, 1),  # the same logged attempts as the warm start
+        dim=s.dim,
+        reg=s.reg,
+        phases=s.phases,
+        prior_rows=s.prior_rows,
+        base_seed=s.seed,
+        memory_budget=s.memory_budget,
+        sampling=s.sampling,
+    )
+    table_rows = pd.DataFrame(rows, columns=list(frontier.FRONTIER_COLUMNS))
+    atomic_write_text(out_dir / "protocol_frontier.csv", table_rows.to_csv(index=False))
+    plot_frontier(out_dir / "protocol_frontier.png", table_rows, frontier.TARGETS)
+    met = table_rows[table_rows.meets_targets]
+    print(f"frontier: {len(met)} of {len(table_rows)} settings meet all three targets")
+    print(f"wrote {out_dir}/protocol_frontier.csv, protocol_frontier.png")
