@@ -38,7 +38,7 @@ def get_config() -> config_dict.ConfigDict:
     sweep.axes.reg = (1.0, 100.0)
     sweep.axes.dim = (32, 128)
     sweep.num_seeds = 16
-    sweep.base.horizon = 500
+    sweep.base.horizon = 120  # one pass over the 120 unseen instances (8 per cell)
     cfg.sweep = sweep
     cfg.ope = config_dict.ConfigDict(
         dict(sizes=(100, 300, 1000, 3000), num_reps=200, seed=0)
@@ -50,7 +50,8 @@ def get_config() -> config_dict.ConfigDict:
             sim=dict(num_instances=64, num_seeds=4, chunk_size=8192),
             featurizer=dict(dims=all_dims),
             sweep=dict(
-                base=dict(horizon=1000, env=dict(featurizer=dict(dims=swept_dims))),
+                # one pass over the 960 unseen instances (64 per food and background)
+                base=dict(horizon=960, env=dict(featurizer=dict(dims=swept_dims))),
                 axes=dict(**PUBLISHED_AXES, dim=swept_dims),
                 num_seeds=256,
             ),

@@ -92,14 +92,17 @@ def write_checksum(path: str | os.PathLike) -> pathlib.Path:
 def verified(path: str | os.PathLike) -> bool:
     """Whether a cache entry exists and matches its recorded checksum.
 
-    A corrupt entry (truncated, altered, or without a checksum) is reported,
-    set aside as PATH.corrupt and treated as missing, so the caller recomputes
-    it.
+    A corrupt entry (truncated or altered) is reported, set aside as
+    PATH.corrupt and treated as missing, so the caller recomputes it; an entry
+    without a checksum (from before entries carried one) is recomputed too.
     """
     path = pathlib.Path(path)
     if not path.exists():
         return False
     sidecar = _checksum_path(path)
+    if not sidecar.exists():  # written before entries carried a checksum
+        log.info("cache entry %s has no checksum: recomputing it", path)
+        return False  # the recomputed entry replaces it
     try:
         ok = sidecar.read_text().strip() == _file_digest(path)
     except OSError:

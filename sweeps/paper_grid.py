@@ -18,7 +18,9 @@ UNSEEN = ("banana", "banana_unripe", "banana_ripe", "apple", "grape")
 def get_config() -> config_dict.ConfigDict:
     cfg = config_dict.ConfigDict()
     cfg.base = load_sibling(__file__, "../configs/bandit.py")
-    cfg.base.horizon = 1000  # the published study: one pass over 1681 logged rows
+    # one pass over the unseen instances at the CPU default (5 foods x 3 backgrounds
+    # x 8 instances; the published study made one pass over 1681 logged rows)
+    cfg.base.horizon = 120
     cfg.base.prior.form = "weighted"
     featurizer = load_sibling(__file__, "../configs/featurizer.py")
     sim = featurizer.sim

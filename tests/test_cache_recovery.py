@@ -51,8 +51,8 @@ def test_outcome_table(spoil, fake, spec, library, params, tmp_path, caplog):  #
 def test_entry_without_its_checksum_is_not_trusted(tmp_path):
     path = tmp_path / "entry.npz"
     np.savez(path, x=np.arange(3))
-    assert not verified(path)  # written, but its checksum never was
-    assert not path.exists() and (tmp_path / "entry.npz.corrupt").exists()
+    assert not verified(path)  # written, but its checksum never was: recomputed
+    assert not (tmp_path / "entry.npz.corrupt").exists()  # an old entry, not corrupt
 
 
 @pytest.mark.parametrize("spoil", sorted(SPOIL))

@@ -67,6 +67,7 @@ def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
             "protocol/protocol_actions.png",
         ),
         *_beliefs_section(beliefs),
+        *_frontier_section(out_dir / "protocol" / "protocol_frontier.csv"),
         *_section(
             "Off-policy estimators vs ground truth",
             _table(out_dir / "ope" / "ope_bias_variance.csv", rows=40),
@@ -84,6 +85,7 @@ def report(out_dir: pathlib.Path, stages: dict, timings: dict) -> str:
             f"of seeds chose TA in at least 4 of the last 5 ripe-banana attempts, and "
             f"the best carrot action was chosen in "
             f"{100 * lin.carrot_optimal_rate:.0f}% of carrot attempts."
+            + _frontier_reading(out_dir / "protocol" / "protocol_frontier.csv")
             + _ope_reading(out_dir / "ope" / "ope_bias_variance.csv")
             + _beliefs_reading(beliefs, _learning_attempts(stages))
         ),
@@ -130,6 +132,52 @@ def _beliefs_reading(beliefs: pd.DataFrame | None, attempts: int) -> str:
         "ripe-banana attempts of the learning phase"
         + (": they move it little." if lo > attempts else ".")
     )
+
+
+FRONTIER_SHOWN = [
+    "form", "strength", "algorithm", "alpha", "epsilon", "gamma", "first_ta_median",
+    "seeds_ta_last5_ge80", "ta_last5_ci95", "carrot_optimal_rate", "carrot_ci95",
+    "meets_targets",
+]  # fmt: skip
+
+
+def _frontier_section(path: pathlib.Path) -> list[str]:
+    """The frontier figure and its settings that meet the robot's figures."""
+    if not path.exists():
+        return []
+    df = pd.read_csv(path)
+    met = df[df.meets_targets]
+    shown = met if len(met) else df.nlargest(8, "seeds_ta_last5_ge80")
+    what = (
+        f"{len(met)} of {len(df)} settings meet all three of the robot's figures"
+        if len(met)
+        else f"none of the {len(df)} settings meets all three; the 8 with most TA"
+    )
+    return [
+        "## Protocol frontier: prior form x strength x learner",
+        "",
+        f"{what} (first TA by ripe attempt 10, TA in >= 4 of the last 5 for >= 70% "
+        "of seeds, carrot optimal >= 80%):",
+        "",
+        to_markdown(shown[[c for c in FRONTIER_SHOWN if c in shown.columns]]),
+        "![protocol](protocol/protocol_frontier.png)",
+        "",
+    ]
+
+
+def _frontier_reading(path: pathlib.Path) -> str:
+    """Which prior forms reach the targets, from protocol_frontier.csv."""
+    if not path.exists():
+        return ""
+    df = pd.read_csv(path)
+    met = df[df.meets_targets]
+    if not len(met):
+        return " No setting of the frontier met all three of the robot's figures."
+    forms = ", ".join(
+        f"{form} ({len(group)} of {int((df.form == form).sum())})"
+        for form, group in met.groupby("form", sort=False)
+    )
+    return f" Settings of the frontier that met all three, by prior form: {forms}."
 
 
 def _table_sorted(path: pathlib.Path) -> str:
