@@ -26,6 +26,7 @@ def get_config() -> config_dict.ConfigDict:
     for key in ("sim", "featurizer"):
         if key in protocol:
             del protocol[key]
+    protocol.frontier.num_seeds = 200  # CPU default; 1000 at full scale
     cfg.protocol = protocol
     sweep = load_sibling(__file__, "../sweeps/paper_grid.py")
     # The sweep's own featurizer (trained without its unseen foods) trains only
@@ -55,7 +56,7 @@ def get_config() -> config_dict.ConfigDict:
                 axes=dict(**PUBLISHED_AXES, dim=swept_dims),
                 num_seeds=256,
             ),
-            protocol=dict(dim=2048, num_seeds=1000),
+            protocol=dict(dim=2048, num_seeds=1000, frontier=dict(num_seeds=1000)),
             ope=dict(sizes=(100, 300, 1000, 3000, 10000), num_reps=1000),
         )
     )

@@ -47,8 +47,11 @@ def get_config() -> config_dict.ConfigDict:
     cfg.seed = 0
     # learners start from uniformly logged attempts on seen foods (docs/protocol.md)
     # Warm start from uniformly logged attempts on seen foods (its one flag):
-    # form "weighted" | "published" | "none"; strength = attempts per arm.
-    cfg.prior = config_dict.ConfigDict(dict(form="weighted", strength=float("inf")))
+    # form "weighted" | "published" | "none"; strength = attempts per arm it weighs
+    # as (inf: as logged, ~200-290 per arm here). 30 is a setting on the frontier
+    # that meets the robot's figures (docs/protocol.md); --config.prior.form=published
+    # is the original code's warm start.
+    cfg.prior = config_dict.ConfigDict(dict(form="weighted", strength=30.0))
     cfg.prior_rows_per_instance = 1
     # "pass": every attempt is a new item (each instance once per pass, a new view
     # each pass); "replacement": instances drawn uniformly, view 0
