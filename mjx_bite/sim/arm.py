@@ -124,49 +124,46 @@ def ik_step(q_ref: jax.Array, pos: jax.Array, rot: jax.Array) -> jax.Array:
     return jac.T @ jnp.linalg.solve(gram, err)
 
 
+# One row per arm body, base to hand: name, position in the parent's frame (None:
+# at the parent's origin), joint axis, inertial (centre of mass along z in m, mass
+# in kg, diagonal inertia in kg m^2), visual capsule along z (length, radius in m).
+_BODIES = (
+    ("arm_base", BASE_POS, "0 0 1", (D1 / 2, 0.8, 0.005), (D1, 0.04)),
+    ("arm_upper", (0, 0, D1), "0 1 0", (D2 / 2, 0.9, 0.015), (D2, 0.035)),
+    ("arm_fore", (0, 0, D2), "0 1 0", (0.0, 0.1, 0.0005), None),
+    ("arm_fore_roll", None, "0 0 1", (L_FOREARM / 2, 0.6, 0.006), (L_FOREARM, 0.03)),
+    ("arm_wrist", (0, 0, L_FOREARM), "0 1 0", (0.0, 0.3, 0.001), None),
+    ("arm_hand", None, "0 0 1", (0.08, 0.4, 0.001), (0.16, 0.03)),
+)
+
+
 def arm_xml(fork_contents: str) -> str:
     """MJCF bodies of the arm, with the fork body (``fork_contents``) at the end."""
-    link = '<inertial pos="0 0 {c}" mass="{m}" diaginertia="{i} {i} {i}"/>'
     vis = 'contype="0" conaffinity="0" rgba=".25 .25 .3 1"'
-
-    def joint(n, axis):
-        return (
-            f'<joint name="j{n}" type="hinge" axis="{axis}" '
-            f'armature="{ARMATURE[n - 1]}" damping="0.1"/>'
-        )
-
-    return f"""
-    <body name="arm_base" pos="{BASE_POS[0]} {BASE_POS[1]} {BASE_POS[2]}" gravcomp="1">
-      {joint(1, "0 0 1")}
-      {link.format(c=D1 / 2, m=0.8, i=0.005)}
-      <geom type="capsule" fromto="0 0 0 0 0 {D1}" size="0.04" {vis}/>
-      <body name="arm_upper" pos="0 0 {D1}" gravcomp="1">
-        {joint(2, "0 1 0")}
-        {link.format(c=D2 / 2, m=0.9, i=0.015)}
-        <geom type="capsule" fromto="0 0 0 0 0 {D2}" size="0.035" {vis}/>
-        <body name="arm_fore" pos="0 0 {D2}" gravcomp="1">
-          {joint(3, "0 1 0")}
-          {link.format(c=0.0, m=0.1, i=0.0005)}
-          <body name="arm_fore_roll" gravcomp="1">
-            {joint(4, "0 0 1")}
-            {link.format(c=L_FOREARM / 2, m=0.6, i=0.006)}
-            <geom type="capsule" fromto="0 0 0 0 0 {L_FOREARM}" size="0.03" {vis}/>
-            <body name="arm_wrist" pos="0 0 {L_FOREARM}" gravcomp="1">
-              {joint(5, "0 1 0")}
-              {link.format(c=0.0, m=0.3, i=0.001)}
-              <body name="arm_hand" gravcomp="1">
-                {joint(6, "0 0 1")}
-                {link.format(c=0.08, m=0.4, i=0.001)}
-                <geom type="capsule" fromto="0 0 0 0 0 0.16" size="0.03" {vis}/>
-                <body name="fork" pos="0 0 {L_TOOL}" gravcomp="1">
-                  {fork_contents}
-                </body>
-              </body>
-            </body>
-          </body>
-        </body>
-      </body>
-    </body>"""
+    lines = []
+    for n, (name, pos, axis, (c, m, i), capsule) in enumerate(_BODIES, start=1):
+        pad = "  " * (n + 1)  # each body nests in the one before
+        at = f' pos="{" ".join(map(str, pos))}"' if pos else ""
+        lines += [
+            f'{pad}<body name="{name}"{at} gravcomp="1">',
+            f'{pad}  <joint name="j{n}" type="hinge" axis="{axis}" '
+            f'armature="{ARMATURE[n - 1]}" damping="0.1"/>',
+            f'{pad}  <inertial pos="0 0 {c}" mass="{m}" diaginertia="{i} {i} {i}"/>',
+        ]
+        if capsule is not None:
+            length, radius = capsule
+            lines.append(
+                f'{pad}  <geom type="capsule" fromto="0 0 0 0 0 {length}" '
+                f'size="{radius}" {vis}/>'
+            )
+    pad = "  " * (len(_BODIES) + 2)
+    lines += [
+        f'{pad}<body name="fork" pos="0 0 {L_TOOL}" gravcomp="1">',
+        f"{pad}  {fork_contents}",
+        f"{pad}</body>",
+    ]
+    lines += ["  " * (n + 1) + "</body>" for n in range(len(_BODIES), 0, -1)]
+    return "\n" + "\n".join(lines)
 
 
 def actuator_xml() -> str:
