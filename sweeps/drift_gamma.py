@@ -11,17 +11,11 @@ from mjx_bite.configs_loader import load_sibling
 
 
 def get_config() -> config_dict.ConfigDict:
-    cfg = config_dict.ConfigDict()
+    cfg = load_sibling(__file__, "../configs/sweep.py")  # seeds, chunks, plots
     cfg.base = load_sibling(__file__, "../configs/bandit.py", "dlinucb")
     cfg.base.horizon = 1000
     cfg.algorithms = ("linucb", "dlinucb", "degreedy", "lints")
     cfg.axes = config_dict.ConfigDict(
         dict(alpha=(0.05, 0.1, 0.5), gamma=(0.95, 0.98, 0.99, 1.0), dim=(32,))
     )
-    cfg.num_seeds = 32
-    cfg.seed = 0
-    cfg.chunk_size = 0
-    cfg.memory_budget_gb = 0.0
-    cfg.num_checkpoints = 40
-    cfg.plot_top = 3
     return cfg

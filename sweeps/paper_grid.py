@@ -16,7 +16,7 @@ UNSEEN = ("banana", "banana_unripe", "banana_ripe", "apple", "grape")
 
 
 def get_config() -> config_dict.ConfigDict:
-    cfg = config_dict.ConfigDict()
+    cfg = load_sibling(__file__, "../configs/sweep.py")  # seeds, chunks, plots
     cfg.base = load_sibling(__file__, "../configs/bandit.py")
     cfg.base.horizon = 1000  # the published study: one pass over 1681 logged rows
     cfg.base.warm_start = True
@@ -35,10 +35,4 @@ def get_config() -> config_dict.ConfigDict:
     )
     cfg.algorithms = ("linucb", "egreedy")
     cfg.axes = config_dict.ConfigDict(dict(**PUBLISHED_AXES, dim=(32, 128)))
-    cfg.num_seeds = 32
-    cfg.seed = 0
-    cfg.chunk_size = 0
-    cfg.memory_budget_gb = 0.0
-    cfg.num_checkpoints = 40
-    cfg.plot_top = 3
     return cfg

@@ -8,15 +8,9 @@ PUBLISHED_AXES = load_sibling_module(__file__, "../configs/bandit.py").PUBLISHED
 
 
 def get_config() -> config_dict.ConfigDict:
-    cfg = config_dict.ConfigDict()
+    cfg = load_sibling(__file__, "../configs/sweep.py")  # seeds, chunks, plots
     cfg.base = load_sibling(__file__, "../configs/bandit.py")
     cfg.base.horizon = 1000
     cfg.algorithms = ("linucb", "egreedy")
     cfg.axes = config_dict.ConfigDict(dict(**PUBLISHED_AXES, dim=(32,)))
-    cfg.num_seeds = 32
-    cfg.seed = 0
-    cfg.chunk_size = 0
-    cfg.memory_budget_gb = 0.0
-    cfg.num_checkpoints = 40
-    cfg.plot_top = 3
     return cfg
