@@ -5,6 +5,7 @@ This is where a ConfigDict becomes typed values; the engine (sweep.py) never see
 
 from __future__ import annotations
 
+import functools
 import os
 import pathlib
 
@@ -59,27 +60,28 @@ def execute_sweep(
             horizon=horizon,
             warm_start=spec.warm_start,
         )
+        # What every algorithm's grid at this d runs with.
+        run_at_dim = functools.partial(
+            run_grid,
+            env=env,
+            env_params=params,
+            horizon=horizon,
+            prior=prior,
+            checkpoints=checkpoints,
+            refresh_every=int(spec.options["refresh_every"]),
+            refactor=bool(spec.options["refactor"]),
+            base_seed=spec.seed,
+            chunk_size=spec.chunk_size,
+            memory_budget=spec.memory_budget,
+            resume_dir=cache / "sweep_chunks",
+            progress=progress,
+        )
         for name in spec.algorithms:
             bandit = bandits.make_for_runner(
                 name, num_arms, dim, **specs.factory_options(name, spec.options)
             )
             grid = build_grid(name, spec.axes, spec.num_seeds, spec.hyper)
-            metrics = run_grid(
-                bandit,
-                env,
-                params,
-                grid,
-                horizon,
-                checkpoints=checkpoints,
-                prior=prior,
-                base_seed=spec.seed,
-                chunk_size=spec.chunk_size,
-                memory_budget=spec.memory_budget,
-                refresh_every=int(spec.options["refresh_every"]),
-                refactor=bool(spec.options["refactor"]),
-                resume_dir=cache / "sweep_chunks",
-                progress=progress,
-            )
+            metrics = run_at_dim(bandit, grid=grid)
             df, m, c = summarize_points(
                 name, dim, horizon, grid.points, grid.point, metrics
             )
