@@ -49,6 +49,28 @@ class Env(NamedTuple):
     context_pool: Callable[..., Any] | None = None
 
 
+def check_rows(
+    contexts: tuple[str, np.ndarray], table: tuple[str, np.ndarray], axes: str
+) -> None:
+    """Raises ValueError unless an env's inputs are [N, d] contexts and a row table.
+
+    Args:
+      contexts: (name, array) that must be [N, d].
+      table: (name, array) of one entry per context row, e.g. losses [N, K].
+      axes: the table's shape letters, first the rows' ("TK", "NKS").
+    """
+    (c_name, c), (t_name, t) = contexts, table
+    if c.ndim != 2 or t.ndim != len(axes):
+        raise ValueError(
+            f"{c_name} must be [{axes[0]}, d] and {t_name} [{', '.join(axes)}]; "
+            f"got {c.shape} and {t.shape}"
+        )
+    if c.shape[0] != t.shape[0]:
+        raise ValueError(
+            f"{c_name} have {c.shape[0]} rows but {t_name} have {t.shape[0]} rows"
+        )
+
+
 class Metrics(NamedTuple):
     """Per-learner results, reduced on device. C checkpoints, K arms, T rounds."""
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from mjx_bite import bandits
 from mjx_bite.bandits.base import Hyper, Prior
-from mjx_bite.run import Env, Round, make_run
+from mjx_bite.run import Env, Round, check_rows, make_run
 
 
 class StreamParams(NamedTuple):
@@ -97,15 +97,7 @@ def replay(
     """
     contexts = np.asarray(contexts, np.float32)
     losses = np.asarray(losses, np.float32)
-    if contexts.ndim != 2 or losses.ndim != 2:
-        raise ValueError(
-            f"contexts must be [T, d] and losses [T, K]; got {contexts.shape} and "
-            f"{losses.shape}"
-        )
-    if contexts.shape[0] != losses.shape[0]:
-        raise ValueError(
-            f"contexts have {contexts.shape[0]} rows but losses have {losses.shape[0]}"
-        )
+    check_rows(("contexts", contexts), ("losses", losses), "TK")
     if contexts.shape[0] == 0 or contexts.shape[1] == 0 or losses.shape[1] == 0:
         raise ValueError(
             f"empty stream: contexts {contexts.shape}, losses {losses.shape}"

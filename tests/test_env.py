@@ -38,6 +38,19 @@ def test_schedule_phases_and_errors():
         make_schedule(food, NAMES, [("apple", 3)], allowed=food != 0)
 
 
+def test_table_params_rejects_mismatched_shapes():
+    food, success, valid, features = small_table()
+    sched = make_schedule(food, NAMES, [("apple", 2)])
+    with pytest.raises(ValueError, match=r"features must be \[N, d\]"):
+        table_params(features[:, 0], success, valid, sched)
+    with pytest.raises(ValueError, match=r"success \[N, K, S\]"):
+        table_params(features, success[..., 0], valid[..., 0], sched)
+    with pytest.raises(ValueError, match="11 rows but success have 12 rows"):
+        table_params(features[:11], success, valid, sched)
+    with pytest.raises(ValueError, match="valid"):
+        table_params(features, success, valid[..., :2], sched)
+
+
 def test_rounds_follow_the_schedule_and_means():
     food, success, valid, features = small_table()
     sched = make_schedule(food, NAMES, [("apple", 2), ("banana_ripe", 3)])

@@ -17,7 +17,7 @@ import numpy as np
 from mjx_bite import bandits
 from mjx_bite.bandits.base import Prior
 from mjx_bite.linear_fit import ridge_predict
-from mjx_bite.run import Env, Round
+from mjx_bite.run import Env, Round, check_rows
 
 log = logging.getLogger(__name__)
 
@@ -99,15 +99,9 @@ def table_params(
     """
     features = np.asarray(features, np.float32)
     success, valid = np.asarray(success, bool), np.asarray(valid, bool)
-    if features.ndim != 2 or success.ndim != 3 or success.shape != valid.shape:
-        raise ValueError(
-            f"features must be [N, d] and success/valid [N, K, S] alike; got "
-            f"{features.shape}, {success.shape}, {valid.shape}"
-        )
-    if features.shape[0] != success.shape[0]:
-        raise ValueError(
-            f"{features.shape[0]} feature rows but {success.shape[0]} table instances"
-        )
+    check_rows(("features", features), ("success", success), "NKS")
+    if success.shape != valid.shape:
+        raise ValueError(f"success {success.shape} and valid {valid.shape} differ")
     defined = valid.any(axis=2)  # [N, K] at least one valid rollout
     rate = np.where(defined, (success & valid).sum(2) / np.maximum(valid.sum(2), 1), 0)
     phase_end, pool, pool_size = schedule
