@@ -101,6 +101,14 @@ def _statistics(
     return xx * scale[:, None, None], xc * scale[:, None]
 
 
+def _width_and_reg(dim: int, bias: bool, hp: Hyper) -> tuple[int, float]:
+    """(d', reg) of a learner, with reg checked > 0."""
+    reg = float(hp.reg)
+    if not reg > 0:
+        raise ValueError(f"reg must be > 0; got {reg}")
+    return dim + int(bias), reg
+
+
 def init(
     num_arms: int, dim: int, hp: Hyper, prior: Prior | None = None, bias: bool = True
 ) -> RefState:
@@ -116,10 +124,7 @@ def init(
     Returns:
       RefState.
     """
-    width = dim + int(bias)
-    reg = float(hp.reg)
-    if not reg > 0:
-        raise ValueError(f"reg must be > 0; got {reg}")
+    width, reg = _width_and_reg(dim, bias, hp)
     eye = np.eye(width)
     if prior is None:
         a_inv = np.broadcast_to(eye / reg, (num_arms, width, width)).copy()
@@ -138,19 +143,14 @@ def init_published(
     """Initial state under a "published" prior, as the published code sets it.
 
     Args:
-      num_arms: K.
-      dim: raw context width d.
+      num_arms, dim, bias: as `init`.
       hp: hyperparameters (scalars): reg > 0, strength.
       prior: Prior with theta0 [K, d'] (and weight [K] for a finite strength).
-      bias: prepend the constant-1 feature.
 
     Returns:
       PublishedState.
     """
-    width = dim + int(bias)
-    reg = float(hp.reg)
-    if not reg > 0:
-        raise ValueError(f"reg must be > 0; got {reg}")
+    width, reg = _width_and_reg(dim, bias, hp)
     xx, xc = _statistics(num_arms, width, hp, prior)
     theta0 = np.array(prior.theta0, np.float64)
     if theta0.shape != (num_arms, width):
