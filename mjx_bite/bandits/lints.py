@@ -30,6 +30,9 @@ References:
 
 from __future__ import annotations
 
+import inspect
+from typing import Any
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -70,30 +73,21 @@ def argmin_probability(mean: jax.Array, scale: jax.Array, arm: jax.Array) -> jax
     return jnp.clip(prob, jnp.float32(1e-12), 1.0).astype(jnp.float32)
 
 
-def make_lints(
-    num_arms: int,
-    dim: int,
-    *,
-    bias: bool = True,
-    refactor: bool = False,
-    update_form: str = "set",
-    deferred_slots: int = 32,
-) -> Bandit:
+def make_lints(num_arms: int, dim: int, **options: Any) -> Bandit:
     """Makes a linear Thompson sampling learner (reads alpha as v, and reg).
 
     Args:
       num_arms: K.
       dim: raw context width d.
-      bias, refactor, update_form, deferred_slots: as `linucb.make_linucb`.
+      **options: the static options of `linucb.make_linucb` (bias, refactor,
+        update_form, deferred_slots), whose state and update LinTS keeps.
 
     Returns:
       A Bandit whose state is `linucb.LinUCBState`.
     """
-    base = linucb.make_linucb(
-        num_arms, dim, bias=bias, refactor=refactor, update_form=update_form,
-        deferred_slots=deferred_slots,
-    )  # fmt: skip
-    is_deferred = dict(base.options)["update_form"] == "deferred"
+    base = linucb.make_linucb(num_arms, dim, **options)
+    resolved = dict(base.options)
+    bias, is_deferred = resolved["bias"], resolved["update_form"] == "deferred"
 
     def select(
         key: jax.Array, state: linucb.LinUCBState, x: jax.Array, hp: Hyper
@@ -103,6 +97,10 @@ def make_lints(
         return action, argmin_probability(mean, scale, action)
 
     return base._replace(name="lints", select=select)
+
+
+# The registry reads a factory's options from its signature: LinTS takes LinUCB's.
+make_lints.__signature__ = inspect.signature(linucb.make_linucb)
 
 
 def _scores(key, state, x, hp, num_arms, bias, is_deferred):
