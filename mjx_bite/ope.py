@@ -50,7 +50,14 @@ def _vector(name, v, n, integer=False):
     return v if integer else v.astype(np.float64)
 
 
-def _check(method, actions, losses, propensities, target_probs, loss_hat):
+def _check(
+    method,
+    actions=None,
+    losses=None,
+    propensities=None,
+    target_probs=None,
+    loss_hat=None,
+):
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if target_probs is None:
@@ -93,14 +100,7 @@ def _check(method, actions, losses, propensities, target_probs, loss_hat):
     return out
 
 
-def round_estimates(
-    method: str,
-    actions: np.ndarray | None = None,
-    losses: np.ndarray | None = None,
-    propensities: np.ndarray | None = None,
-    target_probs: np.ndarray | None = None,
-    loss_hat: np.ndarray | None = None,
-) -> np.ndarray:
+def round_estimates(method: str, **data: np.ndarray | None) -> np.ndarray:
     """Per-round terms whose mean is the estimate (validated; float64).
 
     dm:  sum_a pi(a|x_i) q(x_i, a) / sum_a pi(a|x_i)
@@ -109,16 +109,17 @@ def round_estimates(
 
     Args:
       method: "dm", "ips" or "dr".
-      actions: [n] int logged actions (ips, dr).
-      losses: [n] observed losses (ips, dr).
-      propensities: [n] logging probabilities of `actions`, in (0, 1] (ips, dr).
-      target_probs: [n, K] target policy, rows summing to 1.
-      loss_hat: [n, K] loss model q (dm, dr).
+      **data: actions, losses, propensities, target_probs and loss_hat, as
+        `estimate` takes them (by keyword).
 
     Returns:
       [n] float64.
     """
-    v = _check(method, actions, losses, propensities, target_probs, loss_hat)
+    return _terms(method, _check(method, **data))
+
+
+def _terms(method: str, v: dict[str, np.ndarray]) -> np.ndarray:
+    """round_estimates on the arrays `_check` returned."""
     pi = v["target_probs"]
     rows = np.arange(pi.shape[0])
     terms = np.zeros(pi.shape[0])
@@ -179,9 +180,8 @@ def estimate(
         raise ValueError("bootstrap > 0 needs an explicit key")
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
-    terms = round_estimates(
-        method, actions, losses, propensities, target_probs, loss_hat
-    )
+    v = _check(method, actions, losses, propensities, target_probs, loss_hat)
+    terms = _terms(method, v)
     value = float(terms.mean())
     if not bootstrap:
         return value
