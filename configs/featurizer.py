@@ -28,6 +28,12 @@ def _sim_config() -> config_dict.ConfigDict:
     return mod.get_config()
 
 
+def _train_defaults() -> config_dict.ConfigDict:
+    from mjx_bite.perception.train import TrainConfig
+
+    return config_dict.ConfigDict(TrainConfig()._asdict())
+
+
 def get_config(variant: str | None = None) -> config_dict.ConfigDict:
     """Featurizer settings; `variant` picks the unseen-food list."""
     if variant not in _UNSEEN:
@@ -54,19 +60,6 @@ def get_config(variant: str | None = None) -> config_dict.ConfigDict:
             depth_noise=0.001,
         )
     )
-    cfg.train = config_dict.ConfigDict(
-        dict(
-            epochs=150,
-            batch_size=32,
-            learning_rate=4e-3,
-            endpoint_weight=1.0,
-            food_weight=2.0,
-            clip_norm=1.0,
-            val_fraction=0.0,  # early-stopping share of training instances (0: off)
-            dropout=0.5,  # training-time dropout on the d features (0: none)
-            channels=(16, 32, 32),
-            hidden=256,
-        )
-    )
+    cfg.train = _train_defaults()  # TrainConfig's fields: optimiser, losses, nets
     cfg.sim = _sim_config()
     return cfg

@@ -38,7 +38,7 @@ TRAIN_REVISION = 2
 
 
 class TrainConfig(NamedTuple):
-    """Typed training settings (from configs/featurizer.py)."""
+    """Typed training settings; the defaults are configs/featurizer.py's `train`."""
 
     epochs: int = 150
     batch_size: int = 32
@@ -51,7 +51,7 @@ class TrainConfig(NamedTuple):
     # share of each food's training instances kept out of the gradient steps to
     # pick the epoch whose weights are returned (early stopping; 0: the last)
     val_fraction: float = 0.0
-    dropout: float = 0.0  # training-time dropout on the d features (0: none)
+    dropout: float = 0.5  # training-time dropout on the d features (0: none)
 
 
 class Targets(NamedTuple):

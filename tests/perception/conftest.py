@@ -9,7 +9,7 @@ from mjx_bite.perception import pipeline, render, synthetic, train
 FOODS = ("apple", "banana_ripe", "carrot", "grape")
 TINY_RENDER = render.RenderParams(resolution=8, crop_half_width=0.045)
 TINY_TRAIN = train.TrainConfig(
-    epochs=2, batch_size=8, channels=(4,), hidden=8, food_weight=1.0
+    epochs=2, batch_size=8, channels=(4,), hidden=8, food_weight=1.0, dropout=0.0
 )
 CHUNK = 16
 
