@@ -62,6 +62,22 @@ def load_or_simulate(sim: SimSpec, cache_dir):
     return outcome_table(sim, cache_dir)[0]
 
 
+def check_dims(dims, widths, where: str) -> None:
+    """Every d of dims is a featurizer width (a trained network exists for it).
+
+    Args:
+      dims: the widths d asked for.
+      widths: the featurizer's dims.
+      where: the config field that asks, for the message (e.g. "protocol").
+    """
+    widths = tuple(int(w) for w in widths)
+    for d in dims:
+        if d not in widths:
+            raise ValueError(
+                f"{where}: dim={d} is not a featurizer width; featurizer.dims={widths}"
+            )
+
+
 def context_table(featurizer, table, dim: int, cache_dir):
     """Perception's cached contexts of width dim (a ContextTable) for the table.
 

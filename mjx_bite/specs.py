@@ -13,7 +13,7 @@ import numpy as np
 
 from mjx_bite import bandits, envs
 from mjx_bite.constants import BACKGROUNDS
-from mjx_bite.inputs import SimSpec
+from mjx_bite.inputs import SimSpec, check_dims
 
 
 def _typed_like(default: Any, value: Any) -> Any:
@@ -115,13 +115,6 @@ def featurizer_spec(config: Any):
     )
 
 
-def check_dims(dims: tuple[int, ...], widths: tuple[int, ...], where: str) -> None:
-    """Every d of dims is a featurizer width (a trained network exists for it)."""
-    for d in dims:
-        if d not in widths:
-            raise ValueError(f"{where}: dim={d} is not a featurizer width {widths}")
-
-
 class ProtocolSpec(NamedTuple):
     """Typed settings of the robot protocol (configs/protocol.py)."""
 
@@ -158,7 +151,7 @@ def protocol_spec(config: Any) -> ProtocolSpec:
         raise ValueError("learners: at least one learner setting is needed")
     dim = int(config.dim)
     if "featurizer" in config:
-        check_dims((dim,), tuple(int(d) for d in config.featurizer.dims), "protocol")
+        check_dims((dim,), config.featurizer.dims, "protocol.dim")
     bad = [b for b in config.backgrounds if b not in BACKGROUNDS]
     if bad:
         raise ValueError(f"backgrounds: unknown {bad}; expected {BACKGROUNDS}")

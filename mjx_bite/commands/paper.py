@@ -61,12 +61,8 @@ def validate(stages: dict[str, ConfigDict]) -> None:
     """Checks every stage's config before any compute."""
     specs.sim_spec(stages["simulate"])
     specs.featurizer_spec(stages["featurize"])
-    specs.sweep_spec(stages["sweep"])
+    specs.sweep_spec(stages["sweep"])  # its env checks axes.dim (inputs.check_dims)
     specs.protocol_spec(stages["protocol"])
-    dims = tuple(stages["sweep"].base.env.featurizer.dims)
-    for d in stages["sweep"].axes.dim:
-        if d not in dims:
-            raise ValueError(f"sweep.axes.dim has d={d}, not a featurizer width {dims}")
     if min(stages["ope"].sizes) < 1 or int(stages["ope"].num_reps) < 1:
         raise ValueError("ope.sizes and ope.num_reps must be positive")
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from mjx_bite import bandits
 from mjx_bite.bandits.base import Prior
+from mjx_bite.inputs import check_dims
 from mjx_bite.linear_fit import ridge_predict
 from mjx_bite.run import Env, Round, check_rows
 
@@ -284,12 +285,7 @@ def validate(spec: TableEnvSpec, dims, num_arms: int, horizon: int) -> None:
         raise ValueError("env.sim and env.featurizer are required by the table env")
     if num_arms != 6:
         raise ValueError(f"the outcome table has 6 actions, got num_arms={num_arms}")
-    widths = tuple(int(d) for d in spec.featurizer.dims)
-    for d in dims:
-        if d not in widths:
-            raise ValueError(
-                f"dim={d} is not a featurizer width; featurizer.dims={widths}"
-            )
+    check_dims(dims, spec.featurizer.dims, "axes.dim")
     if spec.show not in SHOW:
         raise ValueError(f"show must be 'all' or 'unseen', got {spec.show!r}")
 
