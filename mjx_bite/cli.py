@@ -98,17 +98,13 @@ def main(argv: list[str] | None = None) -> int:
     cache_dir = cache_root(fv.cache_dir)
     enable_compilation_cache(cache_dir)
     if fv.distributed:
-        import tempfile
-
         import jax
 
         jax.distributed.initialize()  # reads the cluster's environment (SLURM, ...)
         if jax.process_index() != 0:
             # Every process computes (and holds every result); only the first
-            # writes into --out, the others into a scratch folder of their own.
-            out_dir = pathlib.Path(
-                tempfile.mkdtemp(prefix=f"mjx_bite_p{jax.process_index()}_")
-            )
+            # writes outputs, the others run with no output folder at all.
+            out_dir = None
     module = importlib.import_module(f"mjx_bite.commands.{stage}")
     extra = {"gif": fv.gif} if stage in ("simulate", "paper") else {}
     try:

@@ -51,3 +51,20 @@ class BatchMesh:
 
             return multihost_utils.process_allgather(tree, tiled=True)
         return jax.device_get(tree)
+
+
+def from_first_process(values: np.ndarray) -> np.ndarray:
+    """values as the first process holds them, on every process.
+
+    Processes that run collectives together must take the same branches; a
+    choice read from files only the first process writes (the paper's finished
+    stages) is broadcast from it. With one process: values as they are.
+    """
+    values = np.asarray(values)
+    if jax.process_count() == 1:
+        return values
+    from jax.experimental import multihost_utils
+
+    # the broadcast sums the source's values with zeros: bools travel as ints
+    sent = values.astype(np.int32) if values.dtype == bool else values
+    return np.asarray(multihost_utils.broadcast_one_to_all(sent)).astype(values.dtype)

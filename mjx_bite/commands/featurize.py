@@ -87,20 +87,24 @@ def run(config, out_dir: pathlib.Path, cache_dir: pathlib.Path, table=None) -> N
     """Runs the featurize stage (see the module docstring for the outputs).
 
     table: the OutcomeTable when the caller holds it (default: config.sim's,
-    through the simulation's cache).
+    through the simulation's cache). out_dir None: compute (and cache) only,
+    write no output.
     """
-    out_dir = pathlib.Path(out_dir)
     spec = specs.featurizer_spec(config)
     if table is None:
         table = inputs.load_or_simulate(specs.sim_spec(config.sim), cache_dir)
     pipeline.validate(spec, table)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if out_dir is not None:
+        out_dir = pathlib.Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
     bars: list = []
     try:
         result = pipeline.featurize(table, spec, cache_dir, _tqdm_factory(bars))
     finally:
         for bar in bars:
             bar.close()
+    if out_dir is None:
+        return
     rates = success_rate(table).astype(np.float32)
     for d, ctx in result.contexts.items():
         contexts.save_contexts(out_dir / f"contexts_d{d}.npz", ctx)

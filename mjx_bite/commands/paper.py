@@ -19,6 +19,7 @@ from ml_collections import ConfigDict
 from mjx_bite import specs
 from mjx_bite.analysis.report import report
 from mjx_bite.io import atomic_write_text, content_hash, write_provenance
+from mjx_bite.sharding import from_first_process
 
 STAGES = ("simulate", "featurize", "sweep", "protocol", "ope")
 
@@ -68,15 +69,22 @@ def validate(stages: dict[str, ConfigDict]) -> None:
 
 
 def run(
-    config: ConfigDict, out_dir: pathlib.Path, cache_dir, gif: bool = False
+    config: ConfigDict, out_dir: pathlib.Path | None, cache_dir, gif: bool = False
 ) -> None:
-    """Runs (or reuses) every stage, then writes report.md."""
+    """Runs (or reuses) every stage, then writes report.md.
+
+    out_dir None (a process other than the first under --distributed): runs the
+    stages the first process runs (they shard over every process's devices) and
+    writes nothing; the OPE study, local work on the simulate stage's files, is
+    left to the first process.
+    """
     from mjx_bite.commands import featurize, protocol, simulate, sweep
 
     stages = resolve(config)
     validate(stages)
-    out_dir = pathlib.Path(out_dir)
-    write_provenance(out_dir, config)
+    if out_dir is not None:
+        out_dir = pathlib.Path(out_dir)
+        write_provenance(out_dir, config)
     runners = dict(
         simulate=lambda cfg, d: simulate.run(cfg, d, cache_dir, gif=gif),
         featurize=lambda cfg, d: featurize.run(cfg, d, cache_dir),
@@ -84,24 +92,38 @@ def run(
         protocol=lambda cfg, d: protocol.run(cfg, d, cache_dir),
         ope=lambda cfg, d: _run_ope(cfg, d, out_dir / "simulate"),
     )
+    digests = {name: content_hash(stages[name].to_dict()) for name in STAGES}
+    # What the first process finds finished, every process skips.
+    finished = from_first_process(
+        [out_dir is not None and _finished(out_dir / n, digests[n]) for n in STAGES]
+    )
     timings = {}
-    for name in STAGES:
-        stage_dir = out_dir / name
-        digest = content_hash(stages[name].to_dict())
-        marker = stage_dir / "stage.json"
-        if marker.exists() and json.loads(marker.read_text()).get("hash") == digest:
+    for name, done in zip(STAGES, finished):
+        if done:
             print(f"[paper] {name}: finished earlier, reused")
             timings[name] = None
             continue
+        if out_dir is None and name == "ope":
+            continue
+        stage_dir = None if out_dir is None else out_dir / name
         print(f"[paper] {name} ...", flush=True)
         start = time.perf_counter()
         runners[name](stages[name], stage_dir)
         timings[name] = time.perf_counter() - start
-        atomic_write_text(
-            marker, json.dumps({"hash": digest, "seconds": timings[name]})
-        )
-    atomic_write_text(out_dir / "report.md", report(out_dir, stages, timings))
-    print(f"[paper] wrote {out_dir}/report.md")
+        if stage_dir is not None:
+            atomic_write_text(
+                stage_dir / "stage.json",
+                json.dumps({"hash": digests[name], "seconds": timings[name]}),
+            )
+    if out_dir is not None:
+        atomic_write_text(out_dir / "report.md", report(out_dir, stages, timings))
+        print(f"[paper] wrote {out_dir}/report.md")
+
+
+def _finished(stage_dir: pathlib.Path, digest: str) -> bool:
+    """Whether stage_dir holds a finished run of the stage config with `digest`."""
+    marker = stage_dir / "stage.json"
+    return marker.exists() and json.loads(marker.read_text()).get("hash") == digest
 
 
 def _run_ope(config: ConfigDict, out_dir: pathlib.Path, outcome_dir) -> None:

@@ -29,7 +29,7 @@ def run(config, out_dir: pathlib.Path, cache_dir, table=None, contexts=None) -> 
 
     table, contexts: the OutcomeTable and the ContextTable of width d when the
     caller holds them (default: through the simulation's and perception's
-    caches).
+    caches). out_dir None: compute only, write no output.
     """
     s = specs.protocol_spec(config)
     cache_dir = pathlib.Path(cache_dir) if cache_dir is not None else None
@@ -63,6 +63,8 @@ def run(config, out_dir: pathlib.Path, cache_dir, table=None, contexts=None) -> 
         base_seed=s.seed,
         memory_budget=s.memory_budget,
     )
+    if out_dir is None:  # a process other than the first under --distributed
+        return
     rows = protocol.summary_rows(record, s.learners, s.reg, s.dim, s.phases)
     summary = pd.DataFrame(rows, columns=list(protocol.SUMMARY_COLUMNS))
     out_dir = pathlib.Path(out_dir)

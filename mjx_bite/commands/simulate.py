@@ -44,15 +44,22 @@ def write_gif(path: pathlib.Path, spec, library, params, food: str, seed: int = 
 
 
 def run(
-    config: ConfigDict, out_dir: pathlib.Path, cache_dir, gif: bool = False
+    config: ConfigDict, out_dir: pathlib.Path | None, cache_dir, gif: bool = False
 ) -> None:
-    """Simulates the configured table; writes the CSV, the table and provenance."""
+    """Simulates the configured table; writes the CSV, the table and provenance.
+
+    out_dir None: compute (and cache) only, write no output (a process other than
+    the first under --distributed).
+    """
     sim = specs.sim_spec(config)
     spec, library, params = sim.table, sim.library, sim.params
-    out_dir = pathlib.Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_provenance(out_dir, config)
+    if out_dir is not None:
+        out_dir = pathlib.Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_provenance(out_dir, config)
     table, digest, hit = inputs.outcome_table(sim, cache_dir)
+    if out_dir is None:
+        return
     outcomes.write_csv(out_dir / "skewer_outcomes.csv", table)
     outcomes.save_table(out_dir / "outcome_table.npz", table)
     num_nan = int((~table.valid).sum())
