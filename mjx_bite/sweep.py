@@ -1,4 +1,4 @@
-"""Grid x seeds flattened into one learner axis; chunked, sharded, resumable runs.
+"""A grid's learner axis (mjx_bite.grid) run in chunks: sharded and resumable.
 
 The engine takes typed values only (a Bandit, an Env and its params, a Grid) and
 never sees a ConfigDict. One structural choice (algorithm, d) compiles one program:
@@ -9,11 +9,10 @@ are saved, so an interrupted sweep resumes where it stopped.
 
 from __future__ import annotations
 
-import itertools
 import math
 import os
 import pathlib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import jax
@@ -23,6 +22,12 @@ import numpy as np
 from mjx_bite import bandits, memory
 from mjx_bite.bandits import pooled
 from mjx_bite.bandits.base import Bandit, Hyper, Prior
+from mjx_bite.grid import (  # noqa: F401 - the sweep's grid, re-exported
+    HYPER_FIELDS,
+    Grid,
+    build_grid,
+    learner_keys,
+)
 from mjx_bite.io import (
     atomic_save_npz,
     content_hash,
@@ -39,83 +44,6 @@ from mjx_bite.memory import (  # noqa: F401 - the sweep's sizing, re-exported
 )
 from mjx_bite.run import Env, Metrics, make_run
 from mjx_bite.sharding import BatchMesh
-
-HYPER_FIELDS = Hyper._fields  # ("alpha", "reg", "epsilon", "gamma", "strength")
-
-
-class Grid(NamedTuple):
-    """A Cartesian grid of hyperparameters x seeds, flattened to L learners."""
-
-    hyper: Hyper  # each leaf [L] float32
-    seed: np.ndarray  # [L] uint32; seed s gets the same key at every grid point
-    point: np.ndarray  # [L] int32 grid-point index of each learner
-    points: tuple[dict[str, float | None], ...]  # per point: used values, None unused
-
-
-def build_grid(
-    algorithm: str,
-    axes: Mapping[str, Sequence[float]],
-    num_seeds: int,
-    defaults: Hyper = Hyper(),
-) -> Grid:
-    """Cartesian product of the axes the algorithm uses, times seeds.
-
-    Axes an algorithm ignores (alpha for egreedy, epsilon for linucb, gamma for
-    the undiscounted learners) are dropped for it rather than replicated, and
-    reported as None.
-
-    Args:
-      algorithm: a name in bandits.ALGORITHMS.
-      axes: hyperparameter name -> values; names outside Hyper's fields are errors.
-      num_seeds: S >= 1.
-      defaults: values of used fields that have no axis.
-
-    Returns:
-      Grid with L = (number of points) * S learners, seed-major within a point.
-    """
-    unknown = sorted(set(axes) - set(HYPER_FIELDS))
-    if unknown:
-        raise ValueError(
-            f"unknown hyperparameter axes {unknown}; known: {HYPER_FIELDS}"
-        )
-    if not (isinstance(num_seeds, int | np.integer) and num_seeds >= 1):
-        raise ValueError(f"num_seeds must be a positive integer, got {num_seeds!r}")
-    used = bandits.uses(algorithm)
-    values = {}
-    for name in HYPER_FIELDS:
-        if name not in used:
-            values[name] = (None,)
-            continue
-        vals = tuple(axes.get(name, (getattr(defaults, name),)))
-        if not vals:
-            raise ValueError(f"axis {name!r} is empty")
-        values[name] = vals
-    for name in used:
-        bandits.validate_hyper(**{name: np.asarray(values[name], np.float64)})
-    points = tuple(
-        dict(zip(HYPER_FIELDS, combo, strict=True))
-        for combo in itertools.product(*(values[n] for n in HYPER_FIELDS))
-    )
-    num_points = len(points)
-    leaves = []
-    for name in HYPER_FIELDS:
-        col = [
-            p[name] if p[name] is not None else getattr(defaults, name) for p in points
-        ]
-        leaves.append(jnp.asarray(np.repeat(np.asarray(col, np.float32), num_seeds)))
-    return Grid(
-        hyper=Hyper(*leaves),
-        seed=np.tile(np.arange(num_seeds, dtype=np.uint32), num_points),
-        point=np.repeat(np.arange(num_points, dtype=np.int32), num_seeds),
-        points=points,
-    )
-
-
-def learner_keys(seed: jax.Array, base_seed: int) -> jax.Array:
-    """[L] typed keys: key(base_seed) folded with each learner's seed index."""
-    base = jax.random.key(base_seed)
-    return jax.vmap(lambda s: jax.random.fold_in(base, s))(seed)
-
 
 POOL_FORMS = ("auto", "dense", "pooled")
 
