@@ -17,8 +17,9 @@ import numpy as np
 from mjx_bite import bandits
 from mjx_bite.bandits.base import Prior
 from mjx_bite.imputation import impute_arrays
+from mjx_bite.inputs import check_dims
 from mjx_bite.linear_fit import ridge_predict
-from mjx_bite.run import Env, Round
+from mjx_bite.run import Env, Round, check_rows
 
 log = logging.getLogger(__name__)
 
@@ -111,21 +112,15 @@ def table_params(
         features); None: one view.
     """
     features = np.asarray(features, np.float32)
+    success, valid = np.asarray(success, bool), np.asarray(valid, bool)
+    check_rows(("features", features), ("success", success), "NKS")
+    if success.shape != valid.shape:
+        raise ValueError(f"success {success.shape} and valid {valid.shape} differ")
     views = features[:, None] if views is None else np.asarray(views, np.float32)
     if views.ndim != 3 or views.shape[::2] != features.shape:
         raise ValueError(
             f"views must be [N, V, d] for features [N, d]; got {views.shape} and "
             f"{features.shape}"
-        )
-    success, valid = np.asarray(success, bool), np.asarray(valid, bool)
-    if features.ndim != 2 or success.ndim != 3 or success.shape != valid.shape:
-        raise ValueError(
-            f"features must be [N, d] and success/valid [N, K, S] alike; got "
-            f"{features.shape}, {success.shape}, {valid.shape}"
-        )
-    if features.shape[0] != success.shape[0]:
-        raise ValueError(
-            f"{features.shape[0]} feature rows but {success.shape[0]} table instances"
         )
     defined = valid.any(axis=2)  # [N, K] at least one valid rollout
     rate = np.where(defined, (success & valid).sum(2) / np.maximum(valid.sum(2), 1), 0)
@@ -426,12 +421,7 @@ def validate(spec: TableEnvSpec, dims, num_arms: int, horizon: int) -> None:
         raise ValueError("env.sim and env.featurizer are required by the table env")
     if num_arms != 6:
         raise ValueError(f"the outcome table has 6 actions, got num_arms={num_arms}")
-    widths = tuple(int(d) for d in spec.featurizer.dims)
-    for d in dims:
-        if d not in widths:
-            raise ValueError(
-                f"dim={d} is not a featurizer width; featurizer.dims={widths}"
-            )
+    check_dims(dims, spec.featurizer.dims, "axes.dim")
     if spec.show not in SHOW:
         raise ValueError(f"show must be 'all' or 'unseen', got {spec.show!r}")
     if spec.sampling not in SAMPLINGS:
