@@ -25,6 +25,8 @@ n = inf keeps the statistics bitwise (`scaled_prior`).
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -96,11 +98,7 @@ def prior_from_data(
     onehot = np.eye(num_arms)[a]  # [n, K]
     if form == "weighted":
         w = onehot / p[:, None]  # [n, K] weight of each row in each arm
-        # the einsum keeps this form's output bitwise what it always was; the
-        # batched product of _arm_sums sums in another order, which changes a few
-        # float32 entries at d' = 2049 (docs/prior_sums.md)
-        xx = np.einsum("nk,ni,nj->kij", w, x, x)
-        xc = np.einsum("nk,n,ni->ki", w, c, x)
+        xx, xc = _weighted_sums(x, a, 1.0 / p, c, num_arms)
         return Prior(
             xx=jnp.asarray(xx, jnp.float32),
             xc=jnp.asarray(xc, jnp.float32),
@@ -115,6 +113,84 @@ def prior_from_data(
         theta0=jnp.asarray(theta0, jnp.float32),
         weight=jnp.asarray(onehot.sum(0), jnp.float32),
     )
+
+
+def _weighted_sums(
+    x: np.ndarray, a: np.ndarray, w: np.ndarray, c: np.ndarray, num_arms: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The "weighted" form's sums, float64 and bitwise those of its original einsum.
+
+    xx_k = sum_n [a_n = k] (w_n x_n) x_n^T and xc_k = sum_n [a_n = k] (w_n c_n) x_n,
+    as `np.einsum("nk,ni,nj->kij", onehot * w, x, x)` (and "nk,n,ni->ki") computed
+    them: one product per term, summed row after row in the rows' order. The
+    einsum also visits every other arm's rows, whose terms are exact zeros, so
+    the sums skip them (K times less work). Where every term w x_i x_j is exact
+    in float64 (contexts that are float32 values and weights of <= 5 significant
+    bits, as the uniform logging policy's 1/p = K is), `_sequential_xx` sums the
+    same order on XLA, where a fused multiply-add cannot change an exact term;
+    otherwise a per-arm einsum does (docs/prior_sums.md).
+
+    Args:
+      x: [n, d'] contexts (bias included); a: [n] arms; w: [n] weights 1/p;
+      c: [n] losses; num_arms: K.
+
+    Returns:
+      (xx [K, d', d'], xc [K, d']) float64.
+    """
+    width = x.shape[1]
+    xc = np.zeros((num_arms, width))
+    for k in range(num_arms):  # K small sums over n rows: cheap beside xx
+        rows = a == k
+        xc[k] = np.einsum("n,n,ni->i", w[rows], c[rows], x[rows])
+    mantissa = np.frexp(w)[0] * 32.0
+    if np.all(x == x.astype(np.float32)) and np.all(mantissa == np.round(mantissa)):
+        with jax.enable_x64(True):
+            xx = _sequential_xx(
+                jnp.asarray(w[:, None] * x), jnp.asarray(x), jnp.asarray(a), num_arms
+            )
+            return np.asarray(xx), xc
+    xx = np.zeros((num_arms, width, width))
+    for k in range(num_arms):
+        rows = a == k
+        xx[k] = np.einsum("n,ni,nj->ij", w[rows], x[rows], x[rows])
+    return xx, xc
+
+
+_BLOCK = 32  # rows of xx per scan: the [K, 32, d'] accumulator stays in cache
+
+
+@functools.partial(jax.jit, static_argnums=(3,))
+def _sequential_xx(
+    wx: jax.Array, x: jax.Array, a: jax.Array, num_arms: int
+) -> jax.Array:
+    """xx_k = sum_n [a_n = k] wx_n x_n^T, term by term in row order (float64).
+
+    Blocks of _BLOCK rows of xx are summed one after another, each by a scan over
+    the n rows, so the accumulator stays in cache; there is no reordering.
+
+    Args:
+      wx: [n, d'] weighted rows; x: [n, d'] rows; a: [n] arms; num_arms: K.
+
+    Returns:
+      [K, d', d'].
+    """
+    n, width = x.shape
+    blocks = -(-width // _BLOCK)
+    wx = jnp.pad(wx, ((0, 0), (0, blocks * _BLOCK - width)))
+    wx = wx.reshape(n, blocks, _BLOCK).transpose(1, 0, 2)  # [blocks, n, B]
+
+    def block(wxb):
+        def step(acc, r):
+            term = wxb[r][:, None] * x[r][None, :]  # [B, d']
+            cur = jax.lax.dynamic_index_in_dim(acc, a[r], 0, keepdims=False)
+            return jax.lax.dynamic_update_index_in_dim(acc, cur + term, a[r], 0), None
+
+        zero = jnp.zeros((num_arms, _BLOCK, width), x.dtype)
+        return jax.lax.scan(step, zero, jnp.arange(n))[0]
+
+    out = jax.lax.map(block, wx)  # [blocks, K, B, d']
+    out = out.transpose(1, 0, 2, 3).reshape(num_arms, blocks * _BLOCK, width)
+    return out[:, :width]
 
 
 def _arm_sums(
