@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
+import scipy.linalg
 
 from mjx_bite import bandits
 from mjx_bite.bandits.base import Hyper, Prior
@@ -181,15 +182,29 @@ def prior_beliefs(
     if width == feats.shape[1] + 1:  # the learners' constant-1 bias feature
         feats = np.concatenate([np.ones((feats.shape[0], 1)), feats], axis=1)
     gram = xx + float(reg) * np.eye(width)[None]
-    a_inv = np.linalg.inv(gram)  # [K, d', d']
-    theta = np.einsum("kij,kj->ki", a_inv, xc)
     true = 1.0 - np.asarray(params.mean_loss, np.float64)  # [N, K] over valid seeds
     allowed = np.ones(feats.shape[0], bool) if allowed is None else allowed
+    picks = [
+        (np.asarray(food) == list(food_names).index(name)) & allowed
+        for name in dict.fromkeys(foods)
+    ]
+    # one Cholesky factor per arm and BLAS solves for the reported rows only:
+    # A^-1 itself ([K, d', d'], 6x the flops) is never needed
+    x_all = feats[np.any(picks, axis=0)] if picks else feats[:0]
+    quad_all = np.empty((x_all.shape[0], num_arms))
+    theta = np.empty((num_arms, width))
+    for a in range(num_arms):  # K factorisations, each a LAPACK call
+        factor = scipy.linalg.cho_factor(gram[a])
+        solved = scipy.linalg.cho_solve(
+            factor, np.concatenate([xc[a][:, None], x_all.T], 1)
+        )
+        theta[a] = solved[:, 0]
+        quad_all[:, a] = np.sum(x_all.T * solved[:, 1:], axis=0)  # x^T A^-1 x
+    position = np.cumsum(np.any(picks, axis=0)) - 1 if picks else None
     rows = []
-    for name in dict.fromkeys(foods):
-        sel = (np.asarray(food) == list(food_names).index(name)) & allowed
+    for name, sel in zip(dict.fromkeys(foods), picks, strict=True):
         x = feats[sel]
-        quad = np.einsum("ni,kij,nj->nk", x, a_inv, x)  # [n, K] x^T A^-1 x
+        quad = quad_all[position[sel]]  # [n, K]
         pred = 1.0 - x @ theta.T
         for a in range(num_arms):
             rows.append(
