@@ -226,6 +226,20 @@ def run_grid(
     params_dev = mesh.replicate(env_params)
     prior_dev = mesh.replicate(prior) if prior is not None else None
     programs: dict[int, _ChunkProgram] = {}
+    # A warm-started init factorises K [d', d'] matrices; consecutive chunks hold
+    # the same grid points (seeds are contiguous), so their initial states are
+    # built once and reused while the chunks' distinct rows stay the same.
+    init_states = jax.jit(
+        jax.vmap(bandit.init, in_axes=(0, None)), out_shardings=mesh.replicated
+    )
+    last_starts: dict[bytes, Any] = {}
+
+    def starts_of(distinct: Hyper) -> Any:
+        key = np.asarray(jax.device_get(distinct)).tobytes()  # [F, U] hyper rows
+        if key not in last_starts:
+            last_starts.clear()  # one set at a time: dense states are large
+            last_starts[key] = init_states(distinct, prior_dev)
+        return last_starts[key]
 
     def program(size: int) -> _ChunkProgram:
         """The compiled program for chunks of `size` learners (memoised)."""
@@ -236,10 +250,21 @@ def run_grid(
                 max_distinct = max(len(np.unique(table[i], axis=0)) for i in rows)
             # the shared states are extra memory: worth it only where they are few
             share = 0 < 2 * max_distinct <= size
-            run_chunk = make_chunk_runner(bandit, run_one, base_seed, share)
-            # lowered from shapes: sizing a chunk builds none of its arguments
             width = max_distinct if share else 1
+            # lowered from shapes: sizing a chunk builds none of its arguments
             shapes = _chunk_shapes(mesh, size, width, params_dev, prior_dev)
+            if share:  # the chunk takes the states that init_states built
+                run_chunk = _chunk_runner_from_starts(run_one, base_seed)
+                starts = jax.eval_shape(init_states, shapes[4], prior_dev)
+                starts = jax.tree.map(
+                    lambda s: jax.ShapeDtypeStruct(
+                        s.shape, s.dtype, sharding=mesh.replicated
+                    ),
+                    starts,
+                )
+                shapes = (*shapes[:4], starts, shapes[5])
+            else:
+                run_chunk = make_chunk_runner(bandit, run_one, base_seed, False)
             lowered = jax.jit(run_chunk, out_shardings=mesh.split).lower(*shapes)
             programs[size] = _ChunkProgram(lowered.compile(), rows, share, max_distinct)
         return programs[size]
@@ -288,6 +313,8 @@ def run_grid(
         plan = program(chunk)
         idx = plan.rows[c]  # the last chunk is padded with copies of the last one
         args = _chunk_args(mesh, grid, table, idx, plan, params_dev, prior_dev)
+        if plan.share:
+            args = (*args[:4], starts_of(args[4]), args[5])
         out = mesh.gather(plan.compiled(*args))
         out = Metrics(*(None if a is None else np.asarray(a) for a in out))
         if path is not None:
@@ -392,6 +419,24 @@ def make_chunk_runner(
                 params, hyper, keys, prior
             )
         starts = jax.vmap(bandit.init, in_axes=(0, None))(distinct, prior)
+        agents = jax.tree.map(lambda s: s[which], starts)
+        return jax.vmap(run_one, in_axes=(None, 0, 0, None, 0))(
+            params, hyper, keys, prior, agents
+        )
+
+    return run_chunk
+
+
+def _chunk_runner_from_starts(run_one: Callable, base_seed: int) -> Callable:
+    """run_chunk(params, hyper [C], seed [C], prior, starts [U], which [C]).
+
+    make_chunk_runner's shared-init form with its initial states built outside
+    (vmap of bandit.init over the distinct rows): learner c starts from
+    starts[which[c]].
+    """
+
+    def run_chunk(params, hyper, seed, prior, starts, which):
+        keys = learner_keys(seed, base_seed)
         agents = jax.tree.map(lambda s: s[which], starts)
         return jax.vmap(run_one, in_axes=(None, 0, 0, None, 0))(
             params, hyper, keys, prior, agents
