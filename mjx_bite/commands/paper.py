@@ -11,9 +11,11 @@ the first one starts.
 from __future__ import annotations
 
 import json
+import math
 import pathlib
 import time
 
+import jax
 from ml_collections import ConfigDict
 
 from mjx_bite import specs
@@ -98,14 +100,74 @@ def run(
             timings[name] = None
             continue
         print(f"[paper] {name} ...", flush=True)
+        compile_before = _COMPILE_SECONDS[0]
         start = time.perf_counter()
         runners[name](stages[name], stage_dir)
         timings[name] = time.perf_counter() - start
-        atomic_write_text(
-            marker, json.dumps({"hash": digest, "seconds": timings[name]})
-        )
+        compile_seconds = _COMPILE_SECONDS[0] - compile_before
+        profile = {
+            "hash": digest,
+            "seconds": timings[name],
+            "compile_seconds": compile_seconds,
+            "compute_seconds": timings[name] - compile_seconds,
+            "work": stage_work(name, stages[name]),
+        }
+        atomic_write_text(marker, json.dumps(profile))
     atomic_write_text(out_dir / "report.md", report(out_dir, stages, timings))
     print(f"[paper] wrote {out_dir}/report.md")
+
+
+# XLA compile seconds of this process (tracing, lowering and backend compiles),
+# from jax.monitoring: a stage's share is the difference across it
+_COMPILE_SECONDS = [0.0]
+_COMPILE_EVENTS = ("backend_compile", "tracing", "lowering")
+
+
+def _on_event(event: str, duration: float, **_) -> None:
+    if any(name in event for name in _COMPILE_EVENTS):
+        _COMPILE_SECONDS[0] += duration
+
+
+jax.monitoring.register_event_duration_secs_listener(_on_event)
+
+
+def stage_work(name: str, config: ConfigDict) -> dict[str, int]:
+    """The work a stage's config asks for (stage.json "work"), from counts alone.
+
+    simulate: rollouts; featurize: crops (one per instance) and widths; sweep and
+    protocol: learner-steps (learners x rounds) and the dense learner state's
+    bytes at the widest d (K [d', d'] float32 inverses, read every step).
+    """
+    if name == "simulate":
+        rows = len(config.foods) * len(config.backgrounds) * int(config.num_instances)
+        return dict(rollouts=rows * 6 * int(config.num_seeds))
+    if name == "featurize":
+        sim = config.sim
+        crops = len(sim.foods) * len(sim.backgrounds) * int(sim.num_instances)
+        return dict(crops=crops, widths=len(config.dims))
+    if name == "sweep":
+        from mjx_bite import bandits
+
+        axes = config.axes
+        points = sum(
+            math.prod(len(axes[k]) for k in axes if k in bandits.uses(alg))
+            for alg in config.algorithms
+        )
+        learners = points * int(config.num_seeds) * len(axes.dim)
+        width = max(axes.dim) + 1
+        return dict(
+            learner_steps=learners * int(config.base.horizon),
+            state_bytes_per_step=6 * width * (width + 1) * 4,
+        )
+    if name == "protocol":
+        rounds = sum(int(n) for _, n in config.phases)
+        learners = len(config.learners) * int(config.num_seeds)
+        width = int(config.dim) + 1
+        return dict(
+            learner_steps=learners * rounds,
+            state_bytes_per_step=6 * width * (width + 1) * 4,
+        )
+    return {}
 
 
 def _run_ope(config: ConfigDict, out_dir: pathlib.Path, outcome_dir) -> None:
