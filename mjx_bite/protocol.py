@@ -19,7 +19,6 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
-import scipy.linalg
 
 from mjx_bite import bandits
 from mjx_bite.bandits.base import Hyper, Prior
@@ -188,16 +187,13 @@ def prior_beliefs(
         (np.asarray(food) == list(food_names).index(name)) & allowed
         for name in dict.fromkeys(foods)
     ]
-    # one Cholesky factor per arm and BLAS solves for the reported rows only:
-    # A^-1 itself ([K, d', d'], 6x the flops) is never needed
+    # one LU solve per arm for xc and the reported rows only: A^-1 itself
+    # ([K, d', d'], several times the flops) is never needed
     x_all = feats[np.any(picks, axis=0)] if picks else feats[:0]
     quad_all = np.empty((x_all.shape[0], num_arms))
     theta = np.empty((num_arms, width))
-    for a in range(num_arms):  # K factorisations, each a LAPACK call
-        factor = scipy.linalg.cho_factor(gram[a])
-        solved = scipy.linalg.cho_solve(
-            factor, np.concatenate([xc[a][:, None], x_all.T], 1)
-        )
+    for a in range(num_arms):  # K LAPACK solves
+        solved = np.linalg.solve(gram[a], np.concatenate([xc[a][:, None], x_all.T], 1))
         theta[a] = solved[:, 0]
         quad_all[:, a] = np.sum(x_all.T * solved[:, 1:], axis=0)  # x^T A^-1 x
     position = np.cumsum(np.any(picks, axis=0)) - 1 if picks else None

@@ -85,6 +85,25 @@ def test_weighted_form_is_todays_prior_bitwise(num, dim, seed):
     )
 
 
+@pytest.mark.parametrize("num,dim", [(300, 24), (90, 257)])
+@pytest.mark.parametrize("policy", ["uniform", "random"])
+def test_weighted_sums_are_the_einsum_float64_bitwise(num, dim, policy):
+    """Both paths of _weighted_sums (XLA for weights 1/p = K, the per-arm einsum
+    for others) give the float64 one-hot einsum's sums bit for bit."""
+    from mjx_bite.bandits.prior import _weighted_sums
+
+    rng = np.random.default_rng(num + dim)
+    x = rng.normal(size=(num, dim)).astype(np.float32).astype(np.float64)
+    x = np.concatenate([np.ones((num, 1)), x], axis=1)
+    a = rng.integers(0, K, num)
+    p = np.full(num, 1.0 / K) if policy == "uniform" else rng.uniform(0.2, 1.0, num)
+    c = rng.integers(0, 2, num).astype(np.float64)
+    w = np.eye(K)[a] / p[:, None]
+    xx, xc = _weighted_sums(x, a, 1.0 / p, c, K)
+    assert xx.tobytes() == np.einsum("nk,ni,nj->kij", w, x, x).tobytes()
+    assert xc.tobytes() == np.einsum("nk,n,ni->ki", w, c, x).tobytes()
+
+
 @pytest.mark.parametrize("num", [40, 3], ids=["overdetermined", "underdetermined"])
 def test_published_form_known_answer(num):
     """Unweighted statistics of the logged action's rows with l_DR[a] as the loss,
