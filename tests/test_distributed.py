@@ -63,7 +63,9 @@ def test_protocol_without_an_output_folder_writes_nothing(tmp_path, monkeypatch)
 
     features, success, valid, food = small_table()
     table = FakeTable(success, valid, food, NAMES)
-    ctx = FakeContexts(features, np.arange(12), food == 0, np.full(12, "isolated"))
+    ctx = FakeContexts(
+        features, np.arange(12), food == 0, np.full(12, "isolated"), features[:, None]
+    )
     monkeypatch.chdir(tmp_path)
     command.run(small_config(), None, None, table, ctx)
     assert list(tmp_path.iterdir()) == []

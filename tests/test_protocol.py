@@ -199,7 +199,13 @@ def test_config_loads_with_nested_sim_and_featurizer():
     assert "num_instances" in cfg.sim and "dims" in cfg.featurizer
     assert "sim" not in cfg.featurizer
     s = specs.protocol_spec(cfg)
-    assert s.phases == protocol.PHASES and s.learners == protocol.LEARNERS
+    assert s.phases == protocol.PHASES
+    # the published learners, each with the config's prior strength
+    strength = cfg.prior.strength
+    assert s.learners == tuple(
+        lr._replace(strength=strength) for lr in protocol.LEARNERS
+    )
+    assert (s.prior_form, s.sampling) == ("weighted", "pass")
 
 
 def test_command_writes_summary_and_plot(tmp_path):
