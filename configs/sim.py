@@ -29,6 +29,16 @@ def _background_physics() -> config_dict.ConfigDict:
     )
 
 
+def _until_touch() -> config_dict.ConfigDict:
+    # defaults: the January 2019 data collection (25 N, 2 Nm; VS/TV 2 pushes of
+    # 2.5 cm, TA 1 of 1.8 cm; lift 3 x 1 cm); food_force: name -> N overrides
+    from mjx_bite.sim.controller import Controller
+
+    fields = Controller()._asdict()
+    fields["food_force"] = {}
+    return config_dict.ConfigDict(fields)
+
+
 def get_config() -> config_dict.ConfigDict:
     """Default simulation settings."""
     cfg = config_dict.ConfigDict()
@@ -40,6 +50,14 @@ def get_config() -> config_dict.ConfigDict:
     # model the library is calibrated for) or "path" (against the insertion
     # path, a model variant; see mjx_bite/sim/tines.py)
     cfg.tip_resistance = "axial"
+    # how the fork is driven (mjx_bite/sim/controller.py): "position" (the
+    # scripted insertion to 0.75 of the item's height, the model the library
+    # is calibrated for), "until_touch" (the robot's controller: along the
+    # path until the wrist force or torque norm trips, with the fields of
+    # until_touch) or "iros2020" (until_touch with the IROS 2020 per-food
+    # forces, 7-22 N, and 2 Nm)
+    cfg.controller = "position"
+    cfg.until_touch = _until_touch()
     cfg.num_instances = 8  # per food and background
     cfg.num_seeds = 1  # execution-noise seeds per instance and action
     cfg.seed = 0

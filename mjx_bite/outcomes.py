@@ -157,7 +157,7 @@ def simulate(
             ids = inst_idx[sl] if instance_ids is None else instance_ids[inst_idx[sl]]
             keys = rollout_keys(key, ids, seed[sl])
             out = mesh.gather(runner(*mesh.shard((keys, batch, jnp.asarray(act[sl])))))
-            part = {k: np.asarray(v) for k, v in out._asdict().items()}
+            part = {k: np.asarray(v) for k, v in out._asdict().items() if v is not None}
             if path is not None:
                 atomic_save_npz(path, **part)
             parts.append(part)
@@ -291,8 +291,10 @@ def build_table(
         "foods": lib,
         "backgrounds": {k: np.asarray(v) for k, v in sim_params.backgrounds.items()},
         "noise": sim_params.noise,
-        "episode_time": sim_params.episode_time,
+        "episode_time": skewer.episode_length(sim_params),
         "tip_resistance": sim_params.tip_resistance,
+        # None: position control; else every threshold, length, speed and wait
+        "controller": sim_params.controller,
         # the scene itself and the revision of the tine/rollout/sampling code
         "xml": scene_lib.build_xml(spec.scene),
         "model_revision": skewer.MODEL_REVISION,
@@ -333,7 +335,7 @@ def build_table(
     def run_group(group):
         rows, shapes = group
         scn = scene_lib.make_scene(spec.scene._replace(shapes=shapes))
-        runner = make_runner(skewer.make_attempt(scn, sim_params))
+        runner = make_runner(skewer.make_attempt(scn, sim_params, food_names=names))
         sub = jax.tree.map(lambda x: np.asarray(x)[rows], instances)
         chunk_dir = None
         if path is not None:

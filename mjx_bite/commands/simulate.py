@@ -45,6 +45,7 @@ def typed(config: ConfigDict):
         tip_resistance=skewer.check_tip_resistance(
             config.get("tip_resistance", "axial")
         ),
+        controller=sim.controller_from_config(config),
     )
     return spec, library, params, int(config.chunk_size)
 

@@ -1,6 +1,8 @@
 """MJX skewering simulation: scene, food library, actions, tine model, rollouts."""
 
 from mjx_bite.sim.actions import ACTION_NAMES, NUM_ACTIONS
+from mjx_bite.sim.controller import CONTROLLERS, Controller
+from mjx_bite.sim.controller import from_config as controller_from_config
 from mjx_bite.sim.foods import FoodSpec, FoodTable, food_table, make_library
 from mjx_bite.sim.randomize import (
     Instances,
@@ -15,6 +17,8 @@ from mjx_bite.sim.skewer import Outcome, SimParams, make_attempt
 __all__ = [
     "ACTION_NAMES",
     "BACKGROUNDS",
+    "CONTROLLERS",
+    "Controller",
     "FORK_MODES",
     "FoodSpec",
     "FoodTable",
@@ -24,6 +28,7 @@ __all__ = [
     "Scene",
     "SceneSpec",
     "SimParams",
+    "controller_from_config",
     "food_table",
     "grid_indices",
     "make_attempt",

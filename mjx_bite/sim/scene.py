@@ -35,6 +35,16 @@ FOOD_GEOMS = ("food_ellipsoid", "food_box", "food_capsule")  # index = shape cla
 FOOD_SITES = ("s1", "s1m", "s2", "s2m")
 PARK = 5.0  # m, where the wall plane waits when the background has no rim
 MAX_GIVE = 0.02  # m, deepest support the tines may pierce (below the tine length)
+# the straight branches (food-side site, fork-side site) of each coupling
+# tendon, in tines.TENDON_NAMES order; each branch carries the tendon's force
+TENDON_BRANCHES = (
+    (("food_c", "far_z"),),
+    (("food_c", "far_x"),),
+    (("food_c", "far_y"),),
+    (("s1", "far_y"), ("s1m", "far_my")),
+    (("s1", "far_z"), ("s1m", "far_pz")),
+    (("s2", "far_z"), ("s2m", "far_pz")),
+)
 
 
 class SceneSpec(NamedTuple):
@@ -91,6 +101,8 @@ class Scene(NamedTuple):
     fork_qadr: int  # -1 in arm mode
     mocap: int  # -1 in arm mode
     efc_tendon: int  # first constraint row of the tendon frictions
+    # per branch of TENDON_BRANCHES: (tendon slot 0-5, food site, fork site)
+    tendon_branches: tuple[tuple[int, int, int], ...] = ()
 
 
 def _fork_contents() -> str:
@@ -128,12 +140,8 @@ def _tendons_xml() -> str:
         return f'<spatial name="{name}" {attrs}>{body}</spatial>'
 
     rows = [
-        spatial("t_ax", ("food_c", "far_z")),
-        spatial("t_latx", ("food_c", "far_x")),
-        spatial("t_laty", ("food_c", "far_y")),
-        spatial("t_spin", ("s1", "far_y"), ("s1m", "far_my")),
-        spatial("t_tilty", ("s1", "far_z"), ("s1m", "far_pz")),
-        spatial("t_tiltx", ("s2", "far_z"), ("s2m", "far_pz")),
+        spatial(name, *branches)
+        for name, branches in zip(tines.TENDON_NAMES, TENDON_BRANCHES)
     ]
     return "<tendon>" + "\n".join(rows) + "</tendon>"
 
@@ -260,6 +268,11 @@ def make_scene(spec: SceneSpec = SceneSpec()) -> Scene:
         fork_qadr=fork_qadr,
         mocap=mocap,
         efc_tendon=6 if fork_mode else 0,  # weld rows come first in MJX's layout
+        tendon_branches=tuple(
+            (k, mj_model.site(a).id, mj_model.site(b).id)
+            for k, branches in enumerate(TENDON_BRANCHES)
+            for a, b in branches
+        ),
     )
 
 

@@ -7,8 +7,14 @@ compiled program: everything that differs between them is a Model field set
 inside the function.
 
 Success comes out of the dynamics only: at the end of the episode the item's
-centre must be at least SUCCESS_LIFT above where it started and still carry
+centre must be at least half the lift above where it started and still carry
 embedded tines.
+
+Two controllers move the fork (``SimParams.controller``; see controller.py):
+the scripted position-controlled insertion to a set depth (None) and the
+robot's until-touch controller, which stops the insertion when the simulated
+wrist sensor (sensor.py) trips. Either way the haptic trace is that sensor's
+reading.
 
 An item that ends up more than LOST_DISTANCE from the fork's tips (squeezed out
 sideways by the cutting force, say) is off the fork for good: from then on it
@@ -27,7 +33,8 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from mjx_bite.sim import actions, arm, randomize, tines
+from mjx_bite.sim import actions, arm, randomize, sensor, tines
+from mjx_bite.sim import controller as controller_lib
 from mjx_bite.sim import scene as scene_lib
 from mjx_bite.sim.randomize import Instances
 
@@ -36,7 +43,10 @@ from mjx_bite.sim.randomize import Instances
 # Revision 6 only dropped the full forward before the first step: successes and
 # every summary feature are bitwise those of revision 5, the haptic trace's
 # first sample differs by at most 1.1e-4 N on the default table.
-MODEL_REVISION = 6
+# Revision 7: the haptic trace is the wrist sensor's reading (sensor.py), and
+# attempts report the sensor's peaks; successes of the position controller are
+# those of revision 6.
+MODEL_REVISION = 7
 NUM_HAPTIC = 64  # samples of the haptic trace
 EPISODE_TIME = 1.15  # s
 SUCCESS_LIFT = 0.5 * actions.LIFT  # m the item's centre must rise
@@ -53,10 +63,29 @@ class SimParams(NamedTuple):
 
     backgrounds: dict  # scene.background_arrays(...) (numpy [3, ...])
     noise: actions.NoiseScale = actions.NoiseScale()
-    episode_time: float = EPISODE_TIME
+    episode_time: float | None = None  # s; None: the controller's (episode_length)
     # "axial": the tips' cutting resistance acts along the tines (the calibrated
     # model); "path": against the insertion path (a model variant, see tines)
     tip_resistance: str = "axial"
+    # None: the position-controlled insertion; a controller.Controller: the
+    # robot's until-touch insertion (episode_time then defaults to the one
+    # controller.episode_time gives)
+    controller: controller_lib.Controller | None = None
+
+
+def episode_length(params: SimParams) -> float:
+    """Episode length (s) of an attempt under `params`."""
+    if params.episode_time is not None:
+        return float(params.episode_time)
+    if params.controller is None:
+        return EPISODE_TIME
+    return controller_lib.episode_time(params.controller)
+
+
+def success_lift(params: SimParams) -> float:
+    """Rise (m) of the item's centre that counts as lifted: half the lift."""
+    lift = actions.LIFT if params.controller is None else params.controller.lift
+    return 0.5 * lift
 
 
 def check_tip_resistance(value: str) -> str:
@@ -74,9 +103,15 @@ class Outcome(NamedTuple):
     peak_axial_force: jax.Array  # [] float32 N
     embedded_depth: jax.Array  # [] float32 m, max embedded tine length
     insertion_slip: jax.Array  # [] float32 m, item travel on the plate while inserting
-    haptic: jax.Array  # [NUM_HAPTIC, 6] float32 tine wrench on the fork (fork frame)
+    # [NUM_HAPTIC, 6] float32 wrist sensor (force N, torque Nm about the sensor
+    # point; fork frame), mean over each sample's steps
+    haptic: jax.Array
     final_height: jax.Array  # [] float32 m, rise of the item's centre at the end
     lateral_slip: jax.Array  # [] float32 m, lateral tine travel through the flesh
+    # None only from stand-ins for the physics (tests of the batching code)
+    peak_force: jax.Array | None = None  # [] float32 N, peak sensor force norm
+    peak_torque: jax.Array | None = None  # [] float32 Nm, peak sensor torque norm
+    tripped: jax.Array | None = None  # [] bool, the until-touch controller tripped
 
 
 class Trace(NamedTuple):
@@ -87,6 +122,7 @@ class Trace(NamedTuple):
     geom_size: jax.Array  # [ngeom, 3] instance geom sizes
     geom_pos: jax.Array  # [ngeom, 3]
     geom_quat: jax.Array  # [ngeom, 4]
+    held: jax.Array  # [NUM_HAPTIC] bool, success if judged at each sample's end
 
 
 class _Carry(NamedTuple):
@@ -99,6 +135,10 @@ class _Carry(NamedTuple):
     nan: jax.Array  # [] bool
     lost: jax.Array  # [] bool, the item left the fork for good
     t: jax.Array  # [] s
+    ctrl: controller_lib.State  # until-touch state (unused under position control)
+    target: jax.Array  # [3] the tips' commanded position
+    peak_force: jax.Array  # [] N
+    peak_torque: jax.Array  # [] Nm
 
 
 def steps_per_sample(dt: float, episode_time: float = EPISODE_TIME) -> int:
@@ -227,12 +267,20 @@ def _batched_like(tree, like: jax.Array):
     return jax.tree.map(lambda x: jnp.where(same, x, x), tree)
 
 
-def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = False):
+def make_attempt(
+    scn: scene_lib.Scene,
+    params: SimParams,
+    with_trace: bool = False,
+    food_names: tuple[str, ...] | None = None,
+):
     """Builds the single-attempt function for a scene.
 
     Args:
       scn: the compiled scene (its fork mode is a structural choice).
-      params: backgrounds, execution-noise scale and episode length.
+      params: backgrounds, execution-noise scale, episode length, controller.
+      with_trace: also return the Trace.
+      food_names: names of the instances' food indices; needed when the
+        controller has per-food force thresholds.
 
     Returns:
       attempt(key, instance, action) -> Outcome, where key is a PRNG key
@@ -241,12 +289,23 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
       it returns (Outcome, Trace).
     """
     dt = float(scn.spec.dt)
-    inner = steps_per_sample(dt, params.episode_time)
+    inner = steps_per_sample(dt, episode_length(params))
+    ctrl = params.controller
+    lift_ok = success_lift(params)
+    if ctrl is not None:
+        controller_lib.check_controller(ctrl)
+        if ctrl.food_force and food_names is None:
+            raise ValueError("per-food force thresholds need make_attempt(food_names)")
+        limits = (
+            jnp.asarray(controller_lib.force_thresholds(ctrl, food_names))
+            if food_names is not None
+            else jnp.asarray([ctrl.force], jnp.float32)
+        )
+    branches = scn.tendon_branches
     arm_mode = scn.spec.mode == "arm"
     ten = jnp.asarray(scn.tendons)
     fq, fv = scn.food_qadr, scn.food_dadr
     row = scn.efc_tendon
-    moment = jnp.array([1.0, 1.0, 1.0] + [2.0 * tines.ROT_LEVER] * 3)
     along_path = check_tip_resistance(params.tip_resistance) == "path"
 
     def attempt(key: jax.Array, inst: Instances, action: jax.Array) -> Outcome:
@@ -254,6 +313,10 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
         z0 = inst.half_size[2]
         give = jnp.asarray(params.backgrounds["give"])[inst.background]
         p = actions.plan(action, inst.xy, inst.yaw, 2.0 * z0, 2.0 * z0, noise, give)
+        if ctrl is not None:
+            path = controller_lib.touch_path(ctrl, action, p, 2.0 * z0, noise.depth)
+            p = p._replace(start=path.start)
+            force_limit = limits[jnp.minimum(inst.food, limits.shape[0] - 1)]
         m = instance_model(scn, params.backgrounds, inst, p)
         d = _mjx(mjx.make_data, m)
         yaw_q = jnp.stack(
@@ -285,7 +348,7 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
         # second copy of collision and solver in the program, more than doubling
         # the time to trace it and nearly doubling the time to compile it.
         d = _mjx(mjx.kinematics, m, d)
-        insert_end = p.insert_time + actions.PAUSE
+        insert_end = p.insert_time + actions.PAUSE  # position control
         cut_dir = actions.path_shares(p) if along_path else jnp.array([1.0, 0.0])
 
         def step(c: _Carry, _):
@@ -304,7 +367,28 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
             m_t = m.tree_replace(
                 {"tendon_frictionloss": m.tendon_frictionloss.at[ten].set(caps)}
             )
-            pos, _ = actions.target(p, c.t + dt)
+            fork_pos, fork_rot = d.xpos[scn.fork_body], d.xmat[scn.fork_body]
+            f_w, tq_w = sensor.wrench(
+                d.site_xpos, branches, force, fork_pos, fork_rot, lengths, give
+            )
+            f_norm, tq_norm = jnp.linalg.norm(f_w), jnp.linalg.norm(tq_w)
+            if ctrl is None:
+                state = c.ctrl
+                pos, _ = actions.target(p, c.t + dt)
+                inserting = c.t < insert_end
+            else:
+                state, pos = controller_lib.step(
+                    ctrl,
+                    path,
+                    c.ctrl,
+                    c.t + dt,
+                    dt,
+                    f_norm,
+                    tq_norm,
+                    force_limit,
+                    fork_pos,
+                )
+                inserting = ~c.ctrl.stopped | (c.t < c.ctrl.t_stop + ctrl.hold)
             q_ref = c.q_ref
             if arm_mode:
                 dq = arm.ik_step(q_ref, pos, p.rot)
@@ -330,29 +414,41 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
                 lateral_slip=c.lateral_slip + lat_rate * dt,
                 peak_axial=jnp.maximum(c.peak_axial, jnp.abs(force[0])),
                 depth=jnp.maximum(c.depth, jnp.max(lengths)),
-                slip=jnp.where(c.t < insert_end, jnp.maximum(c.slip, moved), c.slip),
+                slip=jnp.where(inserting, jnp.maximum(c.slip, moved), c.slip),
                 nan=c.nan | bad,
                 lost=c.lost | (gap > LOST_DISTANCE),
                 t=c.t + dt,
+                ctrl=state,
+                target=pos,
+                peak_force=jnp.maximum(c.peak_force, f_norm),
+                peak_torque=jnp.maximum(c.peak_torque, tq_norm),
             )
-            return new, force * moment
+            return new, sensor.fork_frame(fork_rot, f_w, tq_w)
+
+        def judged(c: _Carry) -> jax.Array:
+            """Success if the attempt were judged now."""
+            lengths, _ = _embedded(scn, inst, c.data)
+            rise = c.data.qpos[fq + 2] - z0
+            on_fork = ~c.lost & (jnp.sum(lengths) > 0.0)
+            return ~c.nan & on_fork & (rise > lift_ok)
 
         def sample(c: _Carry, _):
             c, wrench = jax.lax.scan(step, c, None, length=inner)
-            pose = (c.data.qpos, actions.target(p, c.t)[0]) if with_trace else None
+            pose = (c.data.qpos, c.target, judged(c)) if with_trace else None
             return c, (jnp.mean(wrench, axis=0), pose)
 
         zero = jnp.zeros(())
         no = jnp.zeros((), bool)
-        carry = _Carry(d, q0, zero, zero, zero, zero, no, no, zero)
+        state0 = controller_lib.init_state(zero)
+        carry = _Carry(
+            d, q0, zero, zero, zero, zero, no, no, zero, state0, p.start, zero, zero
+        )
         carry = _batched_like(carry, p.insert_time)  # batched over every vmapped input
         carry, (haptic, poses) = jax.lax.scan(sample, carry, None, length=NUM_HAPTIC)
         d = carry.data
-        lengths, _ = _embedded(scn, inst, d)
         rise = d.qpos[fq + 2] - z0
         valid = ~carry.nan
-        on_fork = ~carry.lost & (jnp.sum(lengths) > 0.0)
-        success = valid & on_fork & (rise > SUCCESS_LIFT)
+        success = judged(carry)
         clean = lambda x: jnp.where(valid, x, 0.0)  # noqa: E731
         outcome = Outcome(
             success=success,
@@ -363,10 +459,15 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
             haptic=jnp.where(valid, haptic, 0.0),
             final_height=clean(rise),
             lateral_slip=clean(carry.lateral_slip),
+            peak_force=clean(carry.peak_force),
+            peak_torque=clean(carry.peak_torque),
+            tripped=valid & carry.ctrl.tripped,
         )
         if not with_trace:
             return outcome
-        trace = Trace(poses[0], poses[1], m.geom_size, m.geom_pos, m.geom_quat)
+        trace = Trace(
+            poses[0], poses[1], m.geom_size, m.geom_pos, m.geom_quat, poses[2]
+        )
         return outcome, trace
 
     return attempt
