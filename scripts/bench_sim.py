@@ -8,6 +8,9 @@ backgrounds at --table-instances instances, chunk --table-chunk) including
 compile.
 
 CPU:  PYTHONPATH=. python scripts/bench_sim.py --modes fork,arm --batch 64 --table
+Controllers at one episode length, and the judging wait's effect:
+      PYTHONPATH=. python scripts/bench_sim.py --modes fork --shapes 0 \
+          --controllers position,until_touch --episode-time 1.93 --wait-study 4
 GPU:  PYTHONPATH=. python scripts/bench_sim.py --modes fork,arm \
           --batch 8192,32768 --repeats 2 --out bench_h100.md
 """
@@ -15,6 +18,7 @@ GPU:  PYTHONPATH=. python scripts/bench_sim.py --modes fork,arm \
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import pathlib
@@ -41,8 +45,25 @@ from mjx_bite.sim import skewer  # noqa: E402
 from mjx_bite.sim.actions import ACTION_NAMES  # noqa: E402
 
 
+def sim_params(controller: str, episode_time: float | None = None):
+    """SimParams of a controller name (until_touch: the 2019 defaults)."""
+    ctrl = sim.controller.make_controller(controller)
+    return skewer.SimParams(
+        backgrounds=scene_lib.background_arrays(),
+        controller=ctrl,
+        episode_time=episode_time,
+    )
+
+
 def bench_one(
-    mode: str, batch: int, repeats: int, iterations: int, seed: int, shape: int = -1
+    mode: str,
+    batch: int,
+    repeats: int,
+    iterations: int,
+    seed: int,
+    shape: int = -1,
+    controller: str = "position",
+    episode_time: float | None = None,
 ) -> dict:
     """Times one (mode, batch) configuration (shape >= 0: single-class scene)."""
     library = sim.make_library(foods_config.FOODS)
@@ -54,8 +75,9 @@ def bench_one(
     shapes = (0, 1, 2) if shape < 0 else (shape,)
     spec = sim.SceneSpec(mode=mode, iterations=iterations, shapes=shapes)
     scn = sim.make_scene(spec)
-    params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
-    runner = outcomes.make_runner(skewer.make_attempt(scn, params))
+    params = sim_params(controller, episode_time)
+    attempt = skewer.make_attempt(scn, params, food_names=table.names)
+    runner = outcomes.make_runner(attempt)
     key = jax.random.key(seed)
     rng = np.random.default_rng(seed)
     food = rng.integers(0, len(table.names), batch)
@@ -75,8 +97,12 @@ def bench_one(
         times.append(time.perf_counter() - t0)
         nan += int((~np.asarray(out.valid)).sum())
     run_s = float(np.median(times))
-    steps = skewer.NUM_HAPTIC * skewer.steps_per_sample(spec.dt)
+    steps = skewer.NUM_HAPTIC * skewer.steps_per_sample(
+        spec.dt, skewer.episode_length(params)
+    )
     return dict(
+        controller=controller,
+        steps=steps,
         mode=mode if shape < 0 else f"{mode} ({sim.foods.SHAPES[shape]} only)",
         batch=batch,
         iterations=iterations,
@@ -160,7 +186,63 @@ def nan_check(
     return nan, done, cases
 
 
-def bench_table(instances: int, chunk: int) -> dict:
+def wait_study(wait: float, batch: int, seed: int, shape: int = -1) -> list[str]:
+    """How much of the judging wait changes outcomes (until_touch, fork mode).
+
+    Runs `batch` random attempts with a `wait`-second wait and reads, at every
+    haptic sample after the lift, whether the attempt would be judged a
+    success then; reports the share of attempts whose outcome differs from
+    the one at the end of the full wait, per wait length.
+    """
+    library = sim.make_library(foods_config.FOODS)
+    if shape >= 0:
+        library = {
+            k: v for k, v in library.items() if sim.foods.SHAPES.index(v.shape) == shape
+        }
+    table = sim.food_table(library)
+    ctrl = sim.controller.make_controller("until_touch", {"wait": float(wait)})
+    params = skewer.SimParams(
+        backgrounds=scene_lib.background_arrays(), controller=ctrl
+    )
+    shapes = (0, 1, 2) if shape < 0 else (shape,)
+    scn = sim.make_scene(sim.SceneSpec(shapes=shapes))
+    run = jax.jit(
+        jax.vmap(skewer.make_attempt(scn, params, True, food_names=table.names))
+    )
+    key = jax.random.key(seed + 500)
+    rng = np.random.default_rng(seed + 500)
+    food = rng.integers(0, len(table.names), batch)
+    bg = rng.integers(0, 3, batch)
+    inst = sim.sample_instances(jax.random.fold_in(key, 0), table, food, bg)
+    act = jnp.asarray(rng.integers(0, 6, batch), jnp.int32)
+    keys = jax.random.split(jax.random.fold_in(key, 1), batch)
+    t0 = time.perf_counter()
+    out, trace = jax.device_get(run(keys, inst, act))
+    wall = time.perf_counter() - t0
+    held = np.asarray(trace.held)  # [B, NUM_HAPTIC]
+    total = skewer.episode_length(params)
+    sample_t = total / skewer.NUM_HAPTIC * np.arange(1, skewer.NUM_HAPTIC + 1)
+    # the lift of the slowest attempt (longest insertion) ends here
+    lift_end = total - ctrl.wait
+    lines = [
+        "",
+        f"## Judging wait (until_touch, {batch} random attempts, wait {wait} s, "
+        f"episode {total:.2f} s, {wall:.0f} s incl. compile; NaN "
+        f"{int((~out.valid).sum())})",
+        "",
+        "| wait after the slowest lift (s) | outcomes differing from the full wait |",
+        "|---|---|",
+    ]
+    for i in np.flatnonzero(sample_t >= lift_end - 1e-9)[::4].tolist() + [
+        skewer.NUM_HAPTIC - 1
+    ]:
+        diff = np.mean(held[:, i] != out.success)
+        lines.append(f"| {sample_t[i] - lift_end:.2f} | {diff:.3f} |")
+    lines.append(f"\nsuccess at the end of the full wait: {out.success.mean():.3f}")
+    return lines
+
+
+def bench_table(instances: int, chunk: int, controller: str = "position") -> dict:
     """Times the default CPU table (all foods x 6 actions x 3 backgrounds)."""
     library = sim.make_library(foods_config.FOODS)
     spec = outcomes.TableSpec(
@@ -168,8 +250,9 @@ def bench_table(instances: int, chunk: int) -> dict:
         foods=tuple(library),
         num_instances=instances,
         num_seeds=1,
+        split_shapes=True,  # as the default config (configs/sim.py)
     )
-    params = skewer.SimParams(backgrounds=scene_lib.background_arrays())
+    params = sim_params(controller)
     t0 = time.perf_counter()
     table, _, _ = outcomes.build_table(spec, library, params, chunk, cache_dir=None)
     wall = time.perf_counter() - t0
@@ -194,6 +277,7 @@ def main() -> None:
     ap.add_argument("--table", action="store_true", help="also time the CPU table")
     ap.add_argument("--table-instances", type=int, default=2)
     ap.add_argument("--table-chunk", type=int, default=128)
+    ap.add_argument("--table-controller", default="position")
     ap.add_argument(
         "--nan-rollouts",
         type=int,
@@ -201,6 +285,18 @@ def main() -> None:
         help="also count NaN in this many randomized rollouts (fork mode); "
         "finished chunks are kept in OUT.nan_progress.json and a rerun resumes",
     )
+    ap.add_argument(
+        "--controllers", default="position",
+        help="comma-separated: position, until_touch, iros2020",
+    )  # fmt: skip
+    ap.add_argument(
+        "--episode-time", type=float, default=None,
+        help="s, one episode length for every controller (default: each its own)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--wait-study", type=float, default=0.0,
+        help="also measure how much of a judging wait this long changes outcomes",
+    )  # fmt: skip
     ap.add_argument("--out", default="bench_sim.md")
     args = ap.parse_args()
     batches = [int(b) for b in args.batch.split(",")]
@@ -214,18 +310,23 @@ def main() -> None:
     lines = [
         f"# bench_sim on {device} ({jax.device_count()} device(s))",
         "",
-        "| mode | batch | iters | compile s | run s | rollouts/s | steps/s | NaN |",
-        "|---|---|---|---|---|---|---|---|",
+        "| controller | mode | batch | iters | steps | compile s | run s | "
+        "rollouts/s | steps/s | NaN |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for mode in filter(None, args.modes.split(",")):  # --modes "" skips timing
         for batch in batches:
-            for sh in args.shapes.split(","):
+            for sh, ctrl in itertools.product(
+                args.shapes.split(","), args.controllers.split(",")
+            ):
                 shape = -1 if sh == "mixed" else int(sh)
                 r = bench_one(
-                    mode, batch, args.repeats, args.iterations, args.seed, shape
-                )
+                    mode, batch, args.repeats, args.iterations, args.seed, shape,
+                    ctrl, args.episode_time,
+                )  # fmt: skip
                 lines.append(
-                    f"| {r['mode']} | {r['batch']} | {r['iterations']} | "
+                    f"| {r['controller']} | {r['mode']} | {r['batch']} | "
+                    f"{r['iterations']} | {r['steps']} | "
                     f"{r['compile_s']:.1f} | {r['run_s']:.2f} | "
                     f"{r['rollouts_s']:.1f} | "
                     f"{r['steps_s']:.0f} | {r['nan']}/{r['rollouts']} |"
@@ -234,14 +335,22 @@ def main() -> None:
                 # Keep finished rows if a later, larger batch is cut off.
                 atomic_write_text(args.out, "\n".join(lines) + "\n")
     if args.table:
-        t = bench_table(args.table_instances, args.table_chunk)
+        t = bench_table(args.table_instances, args.table_chunk, args.table_controller)
         lines += [
             "",
-            f"default table: {t['rollouts']} rollouts (all foods x 6 actions x "
+            f"default table ({args.table_controller}): {t['rollouts']} rollouts "
+            "(all foods x 6 actions x "
             f"3 backgrounds x {args.table_instances} instances) in {t['wall_s']:.1f} s "
             f"including compile; NaN {t['nan']}",
         ]
         print(lines[-1])
+    if args.wait_study:
+        sh = args.shapes.split(",")[0]
+        lines += wait_study(
+            args.wait_study, batches[0], args.seed, -1 if sh == "mixed" else int(sh)
+        )
+        print("\n".join(lines[-12:]))
+        atomic_write_text(args.out, "\n".join(lines) + "\n")
     if args.nan_rollouts:
         batch = int(args.batch.split(",")[0])
         nan, done, cases = nan_check(

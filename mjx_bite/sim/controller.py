@@ -79,7 +79,11 @@ class Controller(NamedTuple):
     hold: float = 0.1  # s held where the insertion stopped, before the lift
     lift: float = 0.03  # m (3 x 1 cm in 2019)
     lift_time: float = 0.6  # s
-    wait: float = 0.0  # s after the lift before success is judged
+    # s after the lift before success is judged (the robot: about 4 s). Items
+    # still slip off late: at 4 s, 5.5% of 128 random attempts had another
+    # outcome than right after the lift, 1.6% than at 3.0 s, none than at
+    # 3.35 s (docs/until_touch.md), so 3.4 s keeps the outcomes of 4 s
+    wait: float = 3.4
 
 
 def make_controller(name: str, fields: Mapping | None = None) -> Controller | None:

@@ -66,16 +66,17 @@ def wrench(
     point = fork_pos - SENSOR_OFFSET * axis
     # the force acts along the branch's line, so about the sensor point its
     # moment is that of the food-side site (the fork's sites sit 1 m away)
-    torque = jnp.sum(jnp.cross(a - point, forces), axis=0)
+    torque = jnp.sum(jnp.cross(a - point[None, :], forces), axis=0)
     force = jnp.sum(forces, axis=0)
     # analytic contacts: tips against the support, the neck against the item
-    tips = fork_pos + jnp.asarray(tines.TINE_X, jnp.float32)[:, None] * fork_rot[:, 0]
+    x = jnp.asarray(tines.TINE_X, jnp.float32)[:, None]
+    tips = fork_pos[None, :] + x * fork_rot[None, :, 0]  # [T, 3]
     press = PLATE_STIFFNESS * jnp.maximum(-(tips[:, 2] + give), 0.0)  # [T]
     plate = jnp.stack([jnp.zeros_like(press), jnp.zeros_like(press), press], -1)
     excess = jnp.maximum(jnp.max(lengths) - MAX_TINE_DEPTH * tines.TINE_LENGTH, 0.0)
     neck = -PLATE_STIFFNESS * excess * axis  # along the axis: no moment about it
     force = force + jnp.sum(plate, axis=0) + neck
-    torque = torque + jnp.sum(jnp.cross(tips - point, plate), axis=0)
+    torque = torque + jnp.sum(jnp.cross(tips - point[None, :], plate), axis=0)
     return force, torque
 
 
