@@ -11,6 +11,15 @@ Targets: the real per-background, per-action success rates of
 real_skewer_outcomes.csv; for banana_unripe / banana_ripe the paper's robot
 figures (VS, TV, TA success at roll 0 on the isolated plate).
 
+With --force-weight w > 0 the insertion force is a second target: the median
+peak wrist-sensor force of VS (both rolls) on isolated items should lie
+within a factor of FORCE_BAND of ROBOT_FORCE (the robot config's per-food
+list) for the foods it names; outside the band the squared log distance to
+it, times w, is added to the food's loss (other foods: no force term).
+--controller fits under a controller of configs/sim.py (the position
+insertion or the robot's until-touch one), and a state refuses to resume
+under another.
+
 Search: a separable (diagonal) evolution strategy, one per food, run for all
 foods at once. Why this and not full CMA-ES or gradients: the objective is a
 rate of binary outcomes (noisy, piecewise constant in the parameters), so
@@ -90,6 +99,20 @@ PAPER = {  # robot figures of the paper: VS, TV, TA success (isolated, roll 0)
     "banana_unripe": (0.33, 0.27, 0.30),
     "banana_ripe": (0.0, 0.0, 0.83),
 }
+ROBOT_FORCE = {  # N, the robot's per-food list (see scripts/sim_report.py)
+    "apple": 11.75,
+    "banana": 6.13,
+    "bell_pepper": 20.99,
+    "broccoli": 21.63,
+    "cauliflower": 21.63,
+    "cantaloupe": 7.37,
+    "carrot": 22.49,
+    "celery": 17.48,
+    "cherry_tomato": 11.36,
+    "grape": 9.07,
+    "strawberry": 6.63,
+}
+FORCE_BAND = 1.5
 REAL = (
     pathlib.Path(__file__).resolve().parents[1]
     / "mjx_bite/data/real_skewer_outcomes.csv"
@@ -128,8 +151,12 @@ def shape_runner(mode: str, params: skewer.SimParams):
     return runner
 
 
-def evaluate(cands, foods, library, args, key, runner) -> np.ndarray:
-    """Success rates [F, P, 3, 6] of candidate log-params cands [F, P, D]."""
+def evaluate(cands, foods, library, args, key, runner, with_force=False):
+    """Success rates [F, P, 3, 6] of candidate log-params cands [F, P, D].
+
+    With with_force also the median peak sensor force of VS on isolated items
+    [F, P] (N): returns (rates, force).
+    """
     num_f, num_p, _ = cands.shape
     n = args.instances
     table = sim.food_table({f: library[f] for f in foods})
@@ -167,6 +194,7 @@ def evaluate(cands, foods, library, args, key, runner) -> np.ndarray:
     )
     inst = jax.tree.map(np.asarray, inst)
     rate = np.zeros((inst.food.shape[0], 6))
+    peak = np.zeros((inst.food.shape[0], 2, args.seeds))  # VS0, VS90 per seed
 
     def one_class(shape):
         """Success rates of the rows of one shape class, by its own program."""
@@ -178,12 +206,24 @@ def evaluate(cands, foods, library, args, key, runner) -> np.ndarray:
             jax.random.fold_in(key, 1), runner(int(shape)), sub, table.names,
             args.seeds, args.chunk, instance_ids=rows % per,
         )  # fmt: skip
-        return rows, outcomes.success_rate(tab)  # [rows, 6]
+        force = np.linalg.norm(tab.haptic[:, :2, ..., :3], axis=-1).max(-1)
+        return rows, outcomes.success_rate(tab), force  # [rows, 6], [rows, 2, S]
 
-    for rows, r in outcomes.map_groups(one_class, np.unique(inst.shape)):
-        rate[rows] = r
+    for rows, r, f in outcomes.map_groups(one_class, np.unique(inst.shape)):
+        rate[rows], peak[rows] = r, f
     rate = rate.reshape(num_p, num_f, 3, n, 6).mean(3)  # grid order: food, bg, inst
-    return np.nan_to_num(np.transpose(rate, (1, 0, 2, 3)), nan=0.0)
+    rate = np.nan_to_num(np.transpose(rate, (1, 0, 2, 3)), nan=0.0)
+    if not with_force:
+        return rate
+    iso = peak.reshape(num_p, num_f, 3, n * 2 * args.seeds)[:, :, 0]  # isolated
+    return rate, np.median(iso, axis=-1).T  # [F, P]
+
+
+def force_loss(force, foods) -> np.ndarray:
+    """[F, P] squared log distance of the VS force outside the FORCE_BAND band."""
+    target = np.array([ROBOT_FORCE.get(f, np.nan) for f in foods])[:, None]
+    dist = np.abs(np.log(np.maximum(force, 1e-3) / target)) - np.log(FORCE_BAND)
+    return np.nan_to_num(np.maximum(dist, 0.0) ** 2, nan=0.0)
 
 
 def loss(rates, tgt, weight) -> np.ndarray:
@@ -214,6 +254,14 @@ def main() -> None:
     ap.add_argument(
         "--tip-resistance", default="axial", choices=skewer.TIP_RESISTANCE,
         help="model variant to fit under (configs/sim.py tip_resistance)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--controller", default="position", choices=("position", "until_touch"),
+        help="controller to fit under (configs/sim.py controller, its defaults)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--force-weight", type=float, default=0.0,
+        help="weight of the insertion-force target (0: success rates only)",
     )  # fmt: skip
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--state", default="calib/state.npz")
@@ -260,6 +308,12 @@ def main() -> None:
                 f"{state_path} was fitted with --tip-resistance {saved_tip}; "
                 f"start a new --state for {args.tip_resistance}"
             )
+        saved_ctrl = str(s["controller"]) if "controller" in s else "position"
+        if saved_ctrl != args.controller:
+            raise ValueError(
+                f"{state_path} was fitted with --controller {saved_ctrl}; "
+                f"start a new --state for {args.controller}"
+            )
         if args.reset_sigma:
             sigma = np.full_like(mean, args.sigma)
         print(f"resumed {state_path} at generation {gen}")
@@ -268,8 +322,12 @@ def main() -> None:
         sigma = np.full_like(mean, args.sigma)
         best, best_loss, gen = mean.copy(), np.full(len(foods), np.inf), 0
         mean_loss = np.full(len(foods), np.inf)
+    if args.force_weight < 0:
+        raise ValueError(f"--force-weight {args.force_weight} must be >= 0")
     sim_params = skewer.SimParams(
-        backgrounds=scene_lib.background_arrays(), tip_resistance=args.tip_resistance
+        backgrounds=scene_lib.background_arrays(),
+        tip_resistance=args.tip_resistance,
+        controller=sim.controller.make_controller(args.controller),
     )
     runner = shape_runner(args.mode, sim_params)
 
@@ -283,8 +341,9 @@ def main() -> None:
         z[:, :, ~fitted_cols] = 0.0
         cands = np.clip(mean[:, None] + sigma[:, None] * z, lo, hi)
         key = jax.random.fold_in(jax.random.key(args.seed), gen)
-        rates = evaluate(cands, foods, library, args, key, runner)
-        err = loss(rates, tgt, weight)  # [F, P]
+        rates, force = evaluate(cands, foods, library, args, key, runner, True)
+        err = loss(rates, tgt, weight) + args.force_weight * force_loss(force, foods)
+        vs_force = force[:, 0]  # of the mean (candidate 0)
         mean_loss = err[:, 0]  # candidate 0 is the mean the update starts from
         order = 1 + np.argsort(err[:, 1:], axis=1)[:, :mu]
         sel = np.take_along_axis(cands, order[..., None], 1)  # [F, mu, D]
@@ -306,6 +365,8 @@ def main() -> None:
             foods=np.array(foods),
             params=np.array(fit),
             tip_resistance=np.array(args.tip_resistance),
+            controller=np.array(args.controller),
+            vs_force=vs_force,
             mean=mean,
             sigma=sigma,
             best=best,

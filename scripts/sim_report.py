@@ -46,6 +46,21 @@ SPANET = (
 )
 PITCHES = ("VS", "TV", "TA")
 PAPER = {"banana_unripe": (0.33, 0.27, 0.30), "banana_ripe": (0.0, 0.0, 0.83)}
+# per-food forces (N) of the robot's feeding config, commented out since 2018;
+# read as what skewering each food takes (the insertion-force target)
+ROBOT_FORCE = {
+    "apple": 11.75,
+    "banana": 6.13,
+    "bell_pepper": 20.99,
+    "broccoli": 21.63,
+    "cauliflower": 21.63,
+    "cantaloupe": 7.37,
+    "carrot": 22.49,
+    "celery": 17.48,
+    "cherry_tomato": 11.36,
+    "grape": 9.07,
+    "strawberry": 6.63,
+}
 
 
 def _rates(df: pd.DataFrame, by: list[str]) -> pd.Series:
@@ -101,8 +116,96 @@ def compare(sim: pd.DataFrame, real: pd.DataFrame) -> dict:
         }
         for f in PAPER
     }
+    # mean success per background and TA on isolated items, over the rows the
+    # robot file has (sim and robot side by side)
+    rows = res["per_background"].reset_index()
+    res["background_mean"] = rows.groupby("background")[["real", "sim"]].mean()
+    ta = rows[(rows.pitch == "TA") & (rows.background == "isolated")]
+    res["ta_isolated"] = {"real": float(ta.real.mean()), "sim": float(ta.sim.mean())}
     res["joined"] = joined
     return res
+
+
+def peak_forces(table_path: pathlib.Path) -> pd.DataFrame:
+    """Median over attempts of the peak sensor force norm, per food x action,
+    isolated items, from outcome_table.npz's haptic trace (sample means)."""
+    from mjx_bite.outcome_table import load_table
+
+    t = load_table(table_path)
+    peak = np.linalg.norm(t.haptic[..., :3], axis=-1).max(axis=-1)  # [N, 6, S]
+    iso = t.background == 0
+    out = {}
+    for f, name in enumerate(t.food_names):
+        rows = iso & (t.food == f)
+        if rows.any():
+            out[name] = np.median(peak[rows], axis=(0, 2))  # [6]
+    return pd.DataFrame(out, index=list(ACTIONS)).T
+
+
+ACTIONS = ("VS0", "VS90", "TV0", "TV90", "TA0", "TA90")
+
+
+def mechanism_table(base: dict, new: dict, names=("baseline", "new")) -> str:
+    """Old vs new on the same instances and noise keys: the acceptance numbers
+    and the MAE per background x pitch of each, with the change."""
+    lines = [
+        f"| number | {names[0]} | {names[1]} | change |",
+        "|---|---|---|---|",
+    ]
+
+    def row(label, a, b):
+        lines.append(f"| {label} | {a:.3f} | {b:.3f} | {b - a:+.3f} |")
+
+    row("pooled MAE", base["mae_pooled"], new["mae_pooled"])
+    row("per-background MAE", base["mae_per_background"], new["mae_per_background"])
+    for p in PITCHES:
+        row(f"MAE {p}", base["mae_by_pitch"][p], new["mae_by_pitch"][p])
+    for bg in base["background_mean"].index:
+        a, b = base["background_mean"].loc[bg], new["background_mean"].loc[bg]
+        row(f"mean success {bg} (robot {a.real:.2f})", a.sim, b.sim)
+    row(
+        f"TA isolated (robot {base['ta_isolated']['real']:.2f})",
+        base["ta_isolated"]["sim"],
+        new["ta_isolated"]["sim"],
+    )
+    row(
+        "best pitch right",
+        sum(base["best_pitch_right"].values()),
+        sum(new["best_pitch_right"].values()),
+    )
+    a, b = base["mae_by_background_pitch"], new["mae_by_background_pitch"]
+    lines += ["", "MAE per background x pitch (baseline -> new):", ""]
+    lines.append("| background | " + " | ".join(a.columns) + " |")
+    lines.append("|---" * (len(a.columns) + 1) + "|")
+    for bg in a.index:
+        cells = [f"{a.loc[bg, c]:.3f} -> {b.loc[bg, c]:.3f}" for c in a.columns]
+        lines.append(f"| {bg} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def force_table(forces: dict[str, pd.DataFrame]) -> str:
+    """Median peak VS force (isolated) per food against ROBOT_FORCE."""
+    names = list(forces)
+    lines = [
+        "| food | robot list N | "
+        + " | ".join(f"{n} VS0 / VS90 N" for n in names)
+        + " | within 1.5x |",
+        "|---" * (len(names) + 3) + "|",
+    ]
+    for food, target in ROBOT_FORCE.items():
+        cells, ok = [], []
+        for n in names:
+            f = forces[n]
+            if food not in f.index:
+                cells.append("-")
+                continue
+            vs = float(np.median(f.loc[food, ["VS0", "VS90"]]))
+            cells.append(f"{f.loc[food, 'VS0']:.1f} / {f.loc[food, 'VS90']:.1f}")
+            ok.append("yes" if target / 1.5 <= vs <= 1.5 * target else "no")
+        lines.append(
+            f"| {food} | {target:.2f} | " + " | ".join(cells) + f" | {'/'.join(ok)} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def markdown(res: dict) -> str:
@@ -116,6 +219,13 @@ def markdown(res: dict) -> str:
         f"- per-background MAE: **{res['mae_per_background']:.3f}**",
         f"- best pitch right: **{n_right} / {n_all}** (target >= 14); wrong: {wrong}",
         f"- banana TA by background (sim): {res['banana_ta']} (wall > isolated?)",
+        f"- TA isolated: sim {res['ta_isolated']['sim']:.3f}, robot "
+        f"{res['ta_isolated']['real']:.3f} (target within 0.08)",
+        "- mean success per background (sim / robot): "
+        + ", ".join(
+            f"{bg} {r.sim:.3f} / {r.real:.3f}"
+            for bg, r in res["background_mean"].iterrows()
+        ),
         "- pooled MAE by pitch: "
         + ", ".join(f"{p} {v:.3f}" for p, v in res["mae_by_pitch"].items()),
     ]
@@ -223,6 +333,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim", required=True, help="folder with skewer_outcomes.csv")
     ap.add_argument("--out", default="sim_report")
+    ap.add_argument(
+        "--baseline", default=None,
+        help="folder of a table of the same instances and noise keys under "
+        "another model variant (e.g. the position controller): adds the "
+        "old-vs-new comparison",
+    )  # fmt: skip
     ap.add_argument("--snapshots", action="store_true")
     ap.add_argument("--images", default=str(ROOT / "docs/images"))
     args = ap.parse_args()
@@ -237,6 +353,19 @@ def main() -> None:
     from mjx_bite.io import atomic_write_text
 
     text = markdown(res)
+    forces = {}
+    if args.baseline:
+        base_dir = pathlib.Path(args.baseline)
+        base = compare(pd.read_csv(base_dir / "skewer_outcomes.csv"), pd.read_csv(REAL))
+        text += "\n## Baseline vs this table (same instances and noise keys)\n\n"
+        text += mechanism_table(base, res)
+        if (base_dir / "outcome_table.npz").exists():
+            forces["baseline"] = peak_forces(base_dir / "outcome_table.npz")
+    table_npz = pathlib.Path(args.sim) / "outcome_table.npz"
+    if table_npz.exists():
+        forces["this table"] = peak_forces(table_npz)
+        text += "\n## Median peak sensor force of VS, isolated items\n\n"
+        text += force_table(forces)
     atomic_write_text(out / "sim_report.md", text)
     plot(res, out / "sim_vs_real.png")
     print(text)
