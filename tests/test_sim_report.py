@@ -54,3 +54,20 @@ def test_an_always_successful_ta_moves_only_the_ta_error(real):
     text = sim_report.markdown(res)
     assert f"TA {expected_ta:.3f}" in text
     assert "## MAE per background and pitch" in text
+
+
+def test_background_means_ta_isolated_and_the_baseline_comparison(real):
+    sim = real.copy()
+    ta_iso = (sim.pitch == "TA") & (sim.background == "isolated")
+    sim.loc[ta_iso, "successes"] = 0
+    res = sim_report.compare(sim, real)
+    base = sim_report.compare(real.copy(), real)
+    assert res["ta_isolated"]["sim"] == 0.0
+    assert res["ta_isolated"]["real"] == pytest.approx(base["ta_isolated"]["sim"])
+    # only the isolated background's mean moves
+    moved = res["background_mean"].sim - base["background_mean"].sim
+    assert moved["isolated"] < 0.0
+    assert (moved.drop("isolated") == 0.0).all()
+    text = sim_report.mechanism_table(base, res)
+    assert f"| TA isolated (robot {res['ta_isolated']['real']:.2f}) |" in text
+    assert "| pooled MAE | 0.000 |" in text

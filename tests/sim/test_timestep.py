@@ -13,13 +13,17 @@ from tests.modules import REPO, load_module
 
 
 @pytest.mark.slow
-def test_halving_dt_changes_pooled_success_little(library, sim_params):
+@pytest.mark.parametrize("controller", ["position", "until_touch"])
+def test_halving_dt_changes_pooled_success_little(library, sim_params, controller):
     """Same instances and noise keys at dt = 2 ms and 1 ms (common random numbers).
 
     Beyond the pooled rate, each pitch's rate and the share of attempts whose
     outcome flips are checked: at dt = 4.5 ms the pooled rate moved by 0.006 but
     11% of attempts flipped, nearly all TV and TA (1 ms: 1.5%).
     """
+    sim_params = sim_params._replace(
+        controller=sim.controller.make_controller(controller)
+    )
     rates, tables = [], []
     for dt in (0.002, 0.001):
         spec = outcomes.TableSpec(
