@@ -20,6 +20,23 @@ BACKGROUNDS = ("isolated", "wall", "lettuce")
 DATA_DIR = pathlib.Path(__file__).resolve().parent / "data"
 REAL_OUTCOMES = DATA_DIR / "real_skewer_outcomes.csv"
 PAPER_FIGURES = DATA_DIR / "paper_figures.csv"
+# per-food forces (N) of the robot's feeding config (ada_demos feeding/config),
+# commented out there since 2018; read as what skewering each food takes on the
+# robot (the insertion-force target of the calibration and the fidelity report)
+ROBOT_FORCE = {
+    "apple": 11.75,
+    "banana": 6.13,
+    "bell_pepper": 20.99,
+    "broccoli": 21.63,
+    "cauliflower": 21.63,
+    "cantaloupe": 7.37,
+    "carrot": 22.49,
+    "celery": 17.48,
+    "cherry_tomato": 11.36,
+    "grape": 9.07,
+    "strawberry": 6.63,
+}
+FORCE_BAND = 1.5  # a simulated force within this factor of ROBOT_FORCE agrees
 
 
 def _version() -> str:

@@ -156,7 +156,7 @@ def simulate(
             ids = inst_idx[sl] if instance_ids is None else instance_ids[inst_idx[sl]]
             keys = rollout_keys(key, ids, seed[sl])
             out = mesh.gather(runner(*mesh.shard((keys, batch, jnp.asarray(act[sl])))))
-            part = {k: np.asarray(v) for k, v in out._asdict().items()}
+            part = {k: np.asarray(v) for k, v in out._asdict().items() if v is not None}
             if path is not None:
                 atomic_save_npz(path, **part)
                 write_checksum(path)
@@ -289,7 +289,9 @@ def build_table(
         "kind": "outcome_table",
         "spec": spec,
         "foods": lib,
-        "params": sim_params,  # every field of SimParams, whatever it holds
+        # every field of SimParams, whatever it holds, with the episode length
+        # resolved (None: the controller's), so equal attempts share one key
+        "params": sim_params._replace(episode_time=skewer.episode_length(sim_params)),
         # the scene itself and the revision of the tine/rollout/sampling code
         "xml": scene_lib.build_xml(spec.scene),
         "model_revision": skewer.MODEL_REVISION,
@@ -330,7 +332,7 @@ def build_table(
     def run_group(group):
         rows, shapes = group
         scn = scene_lib.make_scene(spec.scene._replace(shapes=shapes))
-        runner = make_runner(skewer.make_attempt(scn, sim_params))
+        runner = make_runner(skewer.make_attempt(scn, sim_params, food_names=names))
         sub = jax.tree.map(lambda x: np.asarray(x)[rows], instances)
         chunk_dir = None
         if path is not None:

@@ -65,6 +65,22 @@ def background_physics(config: Any) -> dict:
     return scene_lib.make_backgrounds(entries.to_dict())
 
 
+def controller(config: Any):
+    """The sim config's controller (`controller`, `until_touch`), validated.
+
+    Returns:
+      None (the position-controlled insertion) or a sim.Controller.
+    """
+    from mjx_bite.sim import controller as controller_lib
+
+    entries = config.get("until_touch")
+    return controller_lib.make_controller(
+        str(config.get("controller", "position")),
+        {} if entries is None else entries.to_dict(),
+        foods=tuple(config.foods),
+    )
+
+
 def sim_spec(config: Any) -> SimSpec:
     """Sim ConfigDict (configs/sim.py) -> SimSpec (TableSpec, library, SimParams)."""
     from mjx_bite import outcomes, sim
@@ -95,6 +111,7 @@ def sim_spec(config: Any) -> SimSpec:
         tip_resistance=skewer.check_tip_resistance(
             config.get("tip_resistance", "axial")
         ),
+        controller=controller(config),
     )
     return SimSpec(spec, library, params, int(config.chunk_size))
 

@@ -5,8 +5,12 @@ action pooled over backgrounds and per background: mean absolute error (also
 per pitch and per background x pitch), best-pitch agreement on the 16 SPANet
 foods (a pitch's success is that of its better roll; right when the real
 success of the simulated best pitch is within 0.09 of the real best), banana TA
-by background, and the paper's banana figures. Used by scripts/sim_report.py
-and the study report (`mjx-bite paper`).
+by background, the paper's banana figures, mean success per background and TA
+on isolated items (sim and robot). Beside these: the comparison of two model
+variants on the same instances and noise keys (comparison_table) and the
+median peak wrist-sensor force of VS against the robot's per-food list
+(peak_forces, force_table). Used by scripts/sim_report.py and the study report
+(`mjx-bite paper`).
 """
 
 from __future__ import annotations
@@ -16,7 +20,15 @@ import pathlib
 import numpy as np
 import pandas as pd
 
-from mjx_bite.constants import ACTION_NAMES, PITCHES, REAL_OUTCOMES, paper_figures
+from mjx_bite.constants import (
+    ACTION_NAMES,
+    BACKGROUNDS,
+    FORCE_BAND,
+    PITCHES,
+    REAL_OUTCOMES,
+    ROBOT_FORCE,
+    paper_figures,
+)
 
 REAL = REAL_OUTCOMES
 PAPER = paper_figures()
@@ -95,8 +107,110 @@ def compare(sim: pd.DataFrame, real: pd.DataFrame) -> dict:
         }
         for f in PAPER
     }
+    # mean success per background and TA on isolated items, over the cells the
+    # robot file has (sim and robot side by side)
+    cells = res["per_background"].reset_index()
+    res["background_mean"] = cells.groupby("background")[["real", "sim"]].mean()
+    ta = cells[(cells.pitch == "TA") & (cells.background == "isolated")]
+    res["ta_isolated"] = {"real": float(ta.real.mean()), "sim": float(ta.sim.mean())}
     res["joined"] = joined
     return res
+
+
+def peak_forces(table) -> pd.DataFrame:
+    """Median peak sensor force norm (N) per food x action, isolated items.
+
+    Args:
+      table: an outcome_table.OutcomeTable; its haptic trace [N, 6, S, 64, 6]
+        holds the wrist sensor's force (first 3) as sample means.
+
+    Returns:
+      DataFrame [foods with isolated rows, ACTION_NAMES]: the median over
+      instances and seeds of each attempt's peak force norm.
+    """
+    peak = np.linalg.norm(table.haptic[..., :3], axis=-1).max(axis=-1)  # [N, 6, S]
+    iso = table.background == BACKGROUNDS.index("isolated")
+    out = {}
+    for f, name in enumerate(table.food_names):
+        rows = iso & (table.food == f)
+        if rows.any():
+            out[name] = np.median(peak[rows], axis=(0, 2))  # [6]
+    return pd.DataFrame(out, index=list(ACTION_NAMES)).T
+
+
+def comparison_table(base: dict, new: dict, names=("baseline", "new")) -> str:
+    """Two compare() results (same instances and noise keys) side by side.
+
+    The acceptance numbers of each and their change, then the MAE per
+    background x pitch of both.
+    """
+    lines = [
+        f"| number | {names[0]} | {names[1]} | change |",
+        "|---|---|---|---|",
+    ]
+
+    def row(label, a, b):
+        lines.append(f"| {label} | {a:.3f} | {b:.3f} | {b - a:+.3f} |")
+
+    row("pooled MAE", base["mae_pooled"], new["mae_pooled"])
+    row("per-background MAE", base["mae_per_background"], new["mae_per_background"])
+    for p in PITCHES:
+        row(f"MAE {p}", base["mae_by_pitch"][p], new["mae_by_pitch"][p])
+    for bg in base["background_mean"].index:
+        a, b = base["background_mean"].loc[bg], new["background_mean"].loc[bg]
+        row(f"mean success {bg} (robot {a.real:.2f})", a.sim, b.sim)
+    row(
+        f"TA isolated (robot {base['ta_isolated']['real']:.2f})",
+        base["ta_isolated"]["sim"],
+        new["ta_isolated"]["sim"],
+    )
+    row(
+        "best pitch right",
+        sum(base["best_pitch_right"].values()),
+        sum(new["best_pitch_right"].values()),
+    )
+    a, b = base["mae_by_background_pitch"], new["mae_by_background_pitch"]
+    lines += ["", f"MAE per background x pitch ({names[0]} -> {names[1]}):", ""]
+    lines.append("| background | " + " | ".join(a.columns) + " |")
+    lines.append("|---" * (len(a.columns) + 1) + "|")
+    for bg in a.index:
+        cells = [f"{a.loc[bg, c]:.3f} -> {b.loc[bg, c]:.3f}" for c in a.columns]
+        lines.append(f"| {bg} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def force_table(forces: dict[str, pd.DataFrame]) -> str:
+    """Median peak VS force (isolated) per food of ROBOT_FORCE, per table.
+
+    Args:
+      forces: table name -> peak_forces() of that table.
+
+    Returns:
+      Markdown: VS0 / VS90 force of each table and whether the median over
+      both rolls lies within FORCE_BAND of the robot's force.
+    """
+    names = list(forces)
+    lines = [
+        "| food | robot list N | "
+        + " | ".join(f"{n} VS0 / VS90 N" for n in names)
+        + f" | within {FORCE_BAND}x |",
+        "|---" * (len(names) + 3) + "|",
+    ]
+    for food, target in ROBOT_FORCE.items():
+        cells, ok = [], []
+        for n in names:
+            f = forces[n]
+            if food not in f.index:
+                cells.append("-")
+                continue
+            vs = float(np.median(f.loc[food, ["VS0", "VS90"]]))
+            cells.append(f"{f.loc[food, 'VS0']:.1f} / {f.loc[food, 'VS90']:.1f}")
+            inside = target / FORCE_BAND <= vs <= FORCE_BAND * target
+            ok.append("yes" if inside else "no")
+        lines.append(
+            f"| {food} | {target:.2f} | " + " | ".join(cells) + f" | {'/'.join(ok)} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def markdown(res: dict) -> str:
@@ -110,6 +224,13 @@ def markdown(res: dict) -> str:
         f"- per-background MAE: **{res['mae_per_background']:.3f}**",
         f"- best pitch right: **{n_right} / {n_all}** (target >= 14); wrong: {wrong}",
         f"- banana TA by background (sim): {res['banana_ta']} (wall > isolated?)",
+        f"- TA isolated: sim {res['ta_isolated']['sim']:.3f}, robot "
+        f"{res['ta_isolated']['real']:.3f} (target within 0.08)",
+        "- mean success per background (sim / robot): "
+        + ", ".join(
+            f"{bg} {r.sim:.3f} / {r.real:.3f}"
+            for bg, r in res["background_mean"].iterrows()
+        ),
         "- pooled MAE by pitch: "
         + ", ".join(f"{p} {v:.3f}" for p, v in res["mae_by_pitch"].items()),
     ]
@@ -165,3 +286,45 @@ def plot(res: dict, path: pathlib.Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def report(sim_dir: pathlib.Path, baseline: pathlib.Path | None = None):
+    """compare() and the report text of a `mjx-bite simulate --out` folder.
+
+    Args:
+      sim_dir: folder with skewer_outcomes.csv (and outcome_table.npz for the
+        force table).
+      baseline: folder of a table of the same instances and noise keys under
+        another model variant (e.g. the position controller), or None; adds
+        the comparison of the two.
+
+    Returns:
+      (compare() of sim_dir, markdown text).
+    """
+    from mjx_bite.outcome_table import load_table
+
+    real = pd.read_csv(REAL)
+    sim_dir = pathlib.Path(sim_dir)
+    res = compare(_outcomes_csv(sim_dir), real)
+    text = markdown(res)
+    forces = {}
+    if baseline is not None:
+        baseline = pathlib.Path(baseline)
+        base = compare(_outcomes_csv(baseline), real)
+        text += "\n## Baseline vs this table (same instances and noise keys)\n\n"
+        text += comparison_table(base, res, ("baseline", "this table"))
+        if (baseline / "outcome_table.npz").exists():
+            forces["baseline"] = peak_forces(load_table(baseline / "outcome_table.npz"))
+    if (sim_dir / "outcome_table.npz").exists():
+        forces["this table"] = peak_forces(load_table(sim_dir / "outcome_table.npz"))
+    if forces:
+        text += "\n## Median peak sensor force of VS, isolated items\n\n"
+        text += force_table(forces)
+    return res, text
+
+
+def _outcomes_csv(folder: pathlib.Path) -> pd.DataFrame:
+    path = folder / "skewer_outcomes.csv"
+    if not path.exists():
+        raise ValueError(f"{path} not found: run `mjx-bite simulate --out {folder}`")
+    return pd.read_csv(path)

@@ -10,6 +10,7 @@ with contextlib.redirect_stdout(io.StringIO()):
     import mujoco.mjx  # noqa: F401
 
 from mjx_bite.sim.actions import ACTION_NAMES, NUM_ACTIONS
+from mjx_bite.sim.controller import CONTROLLERS, Controller
 from mjx_bite.sim.foods import FoodSpec, FoodTable, food_table, make_library
 from mjx_bite.sim.randomize import (
     Instances,
@@ -24,6 +25,8 @@ from mjx_bite.sim.skewer import Outcome, SimParams, make_attempt
 __all__ = [
     "ACTION_NAMES",
     "BACKGROUNDS",
+    "CONTROLLERS",
+    "Controller",
     "FORK_MODES",
     "FoodSpec",
     "FoodTable",

@@ -8,7 +8,7 @@ import pytest
 from mujoco import mjx
 
 from mjx_bite import sim
-from mjx_bite.sim import actions, scene, skewer
+from mjx_bite.sim import actions, instance, scene
 
 from .conftest import instances_for
 
@@ -37,7 +37,7 @@ def test_every_food_and_background_loads(fork_scene, sim_params, table):
         x = sim.take(inst, i)
         z0 = x.half_size[2]
         p = actions.plan(jnp.int32(4), x.xy, x.yaw, 2 * z0, 2 * z0, noise)
-        m = skewer.instance_model(fork_scene, sim_params.backgrounds, x, p)
+        m = instance.instance_model(fork_scene, sim_params.backgrounds, x, p)
         with jax.numpy_rank_promotion("allow"), jax.numpy_dtype_promotion("standard"):
             d = mjx.make_data(m)
             yaw = jnp.stack(
