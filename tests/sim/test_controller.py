@@ -116,3 +116,26 @@ def test_controller_fields_are_validated_with_their_names():
     iros = controller_lib.make_controller("iros2020")
     got = controller_lib.force_thresholds(iros, ("apple", "carrot", "banana_ripe"))
     np.testing.assert_array_equal(got, [7.0, 22.0, 15.0])
+
+
+def test_the_sim_config_reaches_the_controller_through_specs():
+    from mjx_bite import specs
+    from tests.modules import REPO, load_module
+
+    get_config = load_module(REPO / "configs/sim.py", "sim_config_ctrl").get_config
+    assert specs.sim_spec(get_config()).params.controller is None  # the default
+    cfg = get_config()
+    cfg.controller = "until_touch"
+    cfg.until_touch.speed = 0.02
+    ctrl = specs.sim_spec(cfg).params.controller
+    assert ctrl == controller_lib.Controller(speed=0.02)
+    cfg.controller = "iros2020"
+    assert dict(specs.sim_spec(cfg).params.controller.food_force)["carrot"] == 22.0
+    cfg = get_config()
+    cfg.controller = "until_touch"
+    cfg.until_touch.food_force = {"durian": 9.0}
+    with pytest.raises(ValueError, match="unknown foods"):
+        specs.sim_spec(cfg)
+    cfg.until_touch.food_force = {"apple": -1.0}
+    with pytest.raises(ValueError, match="food_force"):
+        specs.sim_spec(cfg)
