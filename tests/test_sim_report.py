@@ -73,6 +73,8 @@ def test_background_means_ta_isolated_and_the_baseline_comparison(real):
     text = sim_report.comparison_table(base, res)
     assert f"| TA isolated (robot {res['ta_isolated']['real']:.2f}) |" in text
     assert "| pooled MAE | 0.000 |" in text
+    n = sum(res["best_pitch_right"].values())
+    assert f"| best pitch right | 16 | {n} | {n - 16:+d} |" in text
     assert f"TA isolated: sim 0.000, robot {res['ta_isolated']['real']:.3f}" in (
         sim_report.markdown(res)
     )

@@ -149,8 +149,8 @@ def comparison_table(base: dict, new: dict, names=("baseline", "new")) -> str:
         "|---|---|---|---|",
     ]
 
-    def row(label, a, b):
-        lines.append(f"| {label} | {a:.3f} | {b:.3f} | {b - a:+.3f} |")
+    def row(label, a, b, fmt=".3f"):
+        lines.append(f"| {label} | {a:{fmt}} | {b:{fmt}} | {b - a:+{fmt}} |")
 
     row("pooled MAE", base["mae_pooled"], new["mae_pooled"])
     row("per-background MAE", base["mae_per_background"], new["mae_per_background"])
@@ -168,6 +168,7 @@ def comparison_table(base: dict, new: dict, names=("baseline", "new")) -> str:
         "best pitch right",
         sum(base["best_pitch_right"].values()),
         sum(new["best_pitch_right"].values()),
+        "d",
     )
     a, b = base["mae_by_background_pitch"], new["mae_by_background_pitch"]
     lines += ["", f"MAE per background x pitch ({names[0]} -> {names[1]}):", ""]
