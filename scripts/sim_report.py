@@ -5,11 +5,17 @@ compares it with the real robot file, per food x action pooled over
 backgrounds and per background: mean absolute error, best-pitch agreement on
 the 16 SPANet foods (a pitch's success is that of its better roll; right when
 the real success of the simulated best pitch is within 0.09 of the real best),
-banana TA near the wall vs isolated, and the paper's banana figures. Writes
-REPORT/sim_report.md, REPORT/sim_vs_real.png, and with --snapshots PNGs of the
-six actions on two foods (insertion and lift) into docs/images/.
+banana TA near the wall vs isolated, the paper's banana figures, mean success
+per background and TA on isolated items (sim and robot), and the median peak
+wrist-sensor force of VS on isolated items against the robot's per-food list.
+With --baseline BASE (a table of the same instances and noise keys under
+another model variant, e.g. the position controller) it adds the comparison
+of the two. Writes REPORT/sim_report.md, REPORT/sim_vs_real.png, and with
+--snapshots PNGs of the six actions on two foods (insertion and lift) into
+docs/images/. The numbers are mjx_bite.analysis.fidelity's.
 
-  PYTHONPATH=. python scripts/sim_report.py --sim DIR --out REPORT [--snapshots]
+  PYTHONPATH=. python scripts/sim_report.py --sim DIR --out REPORT \
+      [--baseline BASE] [--snapshots]
 """
 
 from __future__ import annotations
@@ -20,11 +26,19 @@ import pathlib
 import sys
 
 import numpy as np
-import pandas as pd
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from mjx_bite.analysis.fidelity import REAL, compare, markdown, plot  # noqa: E402,F401
+from mjx_bite.analysis.fidelity import (  # noqa: E402,F401
+    REAL,
+    compare,
+    comparison_table,
+    force_table,
+    markdown,
+    peak_forces,
+    plot,
+    report,
+)
 
 
 def snapshots(out_dir: pathlib.Path, foods=("banana_ripe", "carrot")) -> list:
@@ -74,20 +88,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim", required=True, help="folder with skewer_outcomes.csv")
     ap.add_argument("--out", default="sim_report")
+    ap.add_argument(
+        "--baseline", default=None,
+        help="folder of a table of the same instances and noise keys under "
+        "another model variant (e.g. the position controller): adds the "
+        "comparison of the two",
+    )  # fmt: skip
     ap.add_argument("--snapshots", action="store_true")
     ap.add_argument("--images", default=str(ROOT / "docs/images"))
     args = ap.parse_args()
-    sim_csv = pathlib.Path(args.sim) / "skewer_outcomes.csv"
-    if not sim_csv.exists():
-        raise ValueError(
-            f"{sim_csv} not found: run `mjx-bite simulate --out {args.sim}`"
-        )
+    baseline = None if args.baseline is None else pathlib.Path(args.baseline)
+    res, text = report(pathlib.Path(args.sim), baseline)  # checks both folders
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    res = compare(pd.read_csv(sim_csv), pd.read_csv(REAL))
     from mjx_bite.io import atomic_write_text
 
-    text = markdown(res)
     atomic_write_text(out / "sim_report.md", text)
     plot(res, out / "sim_vs_real.png")
     print(text)

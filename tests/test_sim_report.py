@@ -4,6 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from mjx_bite.constants import ROBOT_FORCE
+from mjx_bite.outcome_table import OutcomeTable, save_table
 from tests.modules import REPO, load_module
 
 sim_report = load_module(REPO / "scripts/sim_report.py", "sim_report_script")
@@ -54,3 +56,69 @@ def test_an_always_successful_ta_moves_only_the_ta_error(real):
     text = sim_report.markdown(res)
     assert f"TA {expected_ta:.3f}" in text
     assert "## MAE per background and pitch" in text
+
+
+def test_background_means_ta_isolated_and_the_baseline_comparison(real):
+    sim = real.copy()
+    ta_iso = (sim.pitch == "TA") & (sim.background == "isolated")
+    sim.loc[ta_iso, "successes"] = 0
+    res = sim_report.compare(sim, real)
+    base = sim_report.compare(real.copy(), real)
+    assert res["ta_isolated"]["sim"] == 0.0
+    assert res["ta_isolated"]["real"] == pytest.approx(base["ta_isolated"]["sim"])
+    # only the isolated background's mean moves
+    moved = res["background_mean"].sim - base["background_mean"].sim
+    assert moved["isolated"] < 0.0
+    assert (moved.drop("isolated") == 0.0).all()
+    text = sim_report.comparison_table(base, res)
+    assert f"| TA isolated (robot {res['ta_isolated']['real']:.2f}) |" in text
+    assert "| pooled MAE | 0.000 |" in text
+    n = sum(res["best_pitch_right"].values())
+    assert f"| best pitch right | 16 | {n} | {n - 16:+d} |" in text
+    assert f"TA isolated: sim 0.000, robot {res['ta_isolated']['real']:.3f}" in (
+        sim_report.markdown(res)
+    )
+
+
+def _table(food_names, forces_n):
+    """An OutcomeTable with one isolated and one wall row per food whose haptic
+    force norm peaks at forces_n[f] (isolated) and 100 N (wall)."""
+    n = 2 * len(food_names)
+    haptic = np.zeros((n, 6, 2, 64, 6), np.float32)
+    for f, peak in enumerate(forces_n):
+        haptic[2 * f, :, :, 10, :3] = np.array([0.6, 0.0, 0.8]) * peak
+        haptic[2 * f + 1, :, :, 10, 2] = 100.0
+    zeros = np.zeros((n, 6, 2), np.float32)
+    return OutcomeTable(
+        success=zeros > 0, valid=zeros == 0,
+        food=np.repeat(np.arange(len(food_names), dtype=np.int32), 2),
+        background=np.tile(np.array([0, 1], np.int32), len(food_names)),
+        shape=np.zeros(n, np.int32), half_size=np.full((n, 3), 0.01, np.float32),
+        yaw=np.zeros(n, np.float32), xy=np.zeros((n, 2), np.float32),
+        peak_axial_force=zeros, embedded_depth=zeros, insertion_slip=zeros,
+        haptic=haptic, food_names=tuple(food_names),
+    )  # fmt: skip
+
+
+def test_peak_forces_of_isolated_rows_against_the_robot_list(real, tmp_path):
+    target = ROBOT_FORCE["apple"]
+    table = _table(["apple", "carrot"], [target * 1.4, ROBOT_FORCE["carrot"] / 2])
+    forces = sim_report.peak_forces(table)
+    assert forces.loc["apple", "VS0"] == pytest.approx(target * 1.4, rel=1e-5)
+    assert (forces.loc["carrot"] < 100.0).all()  # the wall row is left out
+    text = sim_report.force_table({"t": forces})
+    assert "| apple | 11.75 | 16.4 / 16.4 | yes |" in text
+    assert "| carrot | 22.49 | 11.2 / 11.2 | no |" in text
+    assert "| grape | 9.07 | - |  |" in text
+
+    # report(): the folder's CSV and table, the baseline's comparison
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+        real.to_csv(tmp_path / name / "skewer_outcomes.csv", index=False)
+    save_table(tmp_path / "b" / "outcome_table.npz", table)
+    res, text = sim_report.report(tmp_path / "b", baseline=tmp_path / "a")
+    assert res["mae_pooled"] == 0.0
+    assert "## Baseline vs this table" in text
+    assert "| food | robot list N | this table VS0 / VS90 N |" in text
+    with pytest.raises(ValueError, match="skewer_outcomes.csv not found"):
+        sim_report.report(tmp_path / "missing")

@@ -29,7 +29,7 @@ def write_gif(path: pathlib.Path, spec, library, params, food: str, seed: int = 
     )
     scn = sim.make_scene(spec.scene)
     out, trace = skewer.trace_actions(
-        scn, params, sim.take(inst, 0), jax.random.key(seed + 1)
+        scn, params, sim.take(inst, 0), jax.random.key(seed + 1), table.names
     )
     traces = [jax.tree.map(lambda x, a=a: x[a], trace) for a in range(6)]
     titles = [

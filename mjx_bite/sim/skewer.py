@@ -7,8 +7,14 @@ compiled program: everything that differs between them is a Model field set
 inside the function.
 
 Success comes out of the dynamics only: at the end of the episode the item's
-centre must be at least SUCCESS_LIFT above where it started and still carry
+centre must be at least half the lift above where it started and still carry
 embedded tines.
+
+Two controllers move the fork (``SimParams.controller``; see controller.py):
+the scripted position-controlled insertion to a set depth (None) and the
+robot's until-touch controller, which stops the insertion when the simulated
+wrist sensor (sensor.py) trips. Either way the haptic trace is that sensor's
+reading.
 
 An item that ends up more than LOST_DISTANCE from the fork's tips (squeezed out
 sideways by the cutting force, say) is off the fork for good: from then on it
@@ -20,15 +26,16 @@ the rollout into NaN.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from mjx_bite.sim import actions, arm, randomize, tines
+from mjx_bite.sim import actions, arm, sensor, tines
+from mjx_bite.sim import controller as controller_lib
 from mjx_bite.sim import scene as scene_lib
+from mjx_bite.sim.instance import instance_model
 from mjx_bite.sim.randomize import Instances
 
 # Bump whenever the tine model, the rollout or the instance sampling changes
@@ -36,11 +43,13 @@ from mjx_bite.sim.randomize import Instances
 # Revision 6 only dropped the full forward before the first step: successes and
 # every summary feature are bitwise those of revision 5, the haptic trace's
 # first sample differs by at most 1.1e-4 N on the default table.
-MODEL_REVISION = 6
+# Revision 7: the haptic trace is the wrist sensor's reading (sensor.py), and
+# attempts report the sensor's peaks; successes of the position controller are
+# those of revision 6.
+MODEL_REVISION = 7
 NUM_HAPTIC = 64  # samples of the haptic trace
 EPISODE_TIME = 1.15  # s
 SUCCESS_LIFT = 0.5 * actions.LIFT  # m the item's centre must rise
-INACTIVE_SIZE = 1e-4  # m, size of the food geoms of the other shape classes
 ADVANCE_SPEED = 2e-3  # m/s, scale of the "tines advancing into the food" switch
 LOST_DISTANCE = 0.1  # m between item centre and tips: the item is off the fork
 
@@ -53,10 +62,29 @@ class SimParams(NamedTuple):
 
     backgrounds: dict  # scene.background_arrays(...) (numpy [3, ...])
     noise: actions.NoiseScale = actions.NoiseScale()
-    episode_time: float = EPISODE_TIME
+    episode_time: float | None = None  # s; None: the controller's (episode_length)
     # "axial": the tips' cutting resistance acts along the tines (the calibrated
     # model); "path": against the insertion path (a model variant, see tines)
     tip_resistance: str = "axial"
+    # None: the position-controlled insertion; a controller.Controller: the
+    # robot's until-touch insertion (episode_time then defaults to the one
+    # controller.episode_time gives)
+    controller: controller_lib.Controller | None = None
+
+
+def episode_length(params: SimParams) -> float:
+    """Episode length (s) of an attempt under `params`."""
+    if params.episode_time is not None:
+        return float(params.episode_time)
+    if params.controller is None:
+        return EPISODE_TIME
+    return controller_lib.episode_time(params.controller)
+
+
+def success_lift(params: SimParams) -> float:
+    """Rise (m) of the item's centre that counts as lifted: half the lift."""
+    lift = actions.LIFT if params.controller is None else params.controller.lift
+    return 0.5 * lift
 
 
 def check_tip_resistance(value: str) -> str:
@@ -74,9 +102,15 @@ class Outcome(NamedTuple):
     peak_axial_force: jax.Array  # [] float32 N
     embedded_depth: jax.Array  # [] float32 m, max embedded tine length
     insertion_slip: jax.Array  # [] float32 m, item travel on the plate while inserting
-    haptic: jax.Array  # [NUM_HAPTIC, 6] float32 tine wrench on the fork (fork frame)
+    # [NUM_HAPTIC, 6] float32 wrist sensor (force N, torque Nm about the sensor
+    # point; fork frame), mean over each sample's steps
+    haptic: jax.Array
     final_height: jax.Array  # [] float32 m, rise of the item's centre at the end
     lateral_slip: jax.Array  # [] float32 m, lateral tine travel through the flesh
+    # None only from stand-ins for the physics (tests of the batching code)
+    peak_force: jax.Array | None = None  # [] float32 N, peak sensor force norm
+    peak_torque: jax.Array | None = None  # [] float32 Nm, peak sensor torque norm
+    tripped: jax.Array | None = None  # [] bool, the until-touch controller tripped
 
 
 class Trace(NamedTuple):
@@ -87,6 +121,7 @@ class Trace(NamedTuple):
     geom_size: jax.Array  # [ngeom, 3] instance geom sizes
     geom_pos: jax.Array  # [ngeom, 3]
     geom_quat: jax.Array  # [ngeom, 4]
+    held: jax.Array  # [NUM_HAPTIC] bool, success if judged at each sample's end
 
 
 class _Carry(NamedTuple):
@@ -99,102 +134,15 @@ class _Carry(NamedTuple):
     nan: jax.Array  # [] bool
     lost: jax.Array  # [] bool, the item left the fork for good
     t: jax.Array  # [] s
+    ctrl: controller_lib.State  # until-touch state (unused under position control)
+    target: jax.Array  # [3] the tips' commanded position
+    peak_force: jax.Array  # [] N
+    peak_torque: jax.Array  # [] Nm
 
 
 def steps_per_sample(dt: float, episode_time: float = EPISODE_TIME) -> int:
     """Physics steps between haptic samples (the episode is NUM_HAPTIC of them)."""
     return max(1, int(round(episode_time / (NUM_HAPTIC * dt))))
-
-
-def _mass_inertia(shape, half, density):
-    a, b, c = half[0], half[1], half[2]
-    radius, hl = b, jnp.maximum(a - b, 0.0)
-    vol = jnp.stack(
-        [
-            4.0 / 3.0 * math.pi * a * b * c,
-            8.0 * a * b * c,
-            math.pi * radius**2 * 2.0 * hl + 4.0 / 3.0 * math.pi * radius**3,
-        ]
-    )[shape]
-    mass = density * vol
-    ell = mass / 5.0 * jnp.stack([b * b + c * c, a * a + c * c, a * a + b * b])
-    box = mass / 3.0 * jnp.stack([b * b + c * c, a * a + c * c, a * a + b * b])
-    cyl_t = mass * (3.0 * radius**2 + 4.0 * a * a) / 12.0
-    cyl = jnp.stack([mass * radius**2 / 2.0, cyl_t, cyl_t])
-    return mass, jnp.stack([ell, box, cyl])[shape]
-
-
-def _extent(shape, half, u_local):
-    """Support distance of the item's footprint along the horizontal unit u."""
-    ell = jnp.sqrt((half[0] * u_local[0]) ** 2 + (half[1] * u_local[1]) ** 2)
-    flat = half[0] * jnp.abs(u_local[0]) + half[1] * jnp.abs(u_local[1])
-    return jnp.where(shape == 0, ell, flat)
-
-
-def instance_model(scn: scene_lib.Scene, bgs: dict, inst: Instances, p: actions.Plan):
-    """Model with the item, background and rotation sites of one attempt."""
-    m = scn.model
-    shape, half = inst.shape, inst.half_size
-    tiny = jnp.full((3,), INACTIVE_SIZE)
-    capsule = jnp.stack([half[1], jnp.maximum(half[0] - half[1], INACTIVE_SIZE), 0.0])
-    sizes = [half, half, capsule]
-    geom_size = m.geom_size
-    fric = inst.friction * jnp.asarray(bgs["friction_scale"])[inst.background]
-    geom_friction = m.geom_friction
-    solref = jnp.asarray(bgs["solref"])[inst.background]
-    solimp = jnp.asarray(bgs["solimp"])[inst.background]
-    geom_solref, geom_solimp = m.geom_solref, m.geom_solimp
-    for k, g in enumerate(scn.food_geoms):
-        if g < 0:  # a single-class scene: instances of other classes are invalid
-            continue
-        geom_size = geom_size.at[g].set(jnp.where(shape == k, sizes[k], tiny))
-    # the plate has contact priority: its friction and softness are the pair's
-    f = scn.floor_geom
-    geom_friction = geom_friction.at[f, 0].set(fric)
-    geom_solref = geom_solref.at[f].set(solref)
-    geom_solimp = geom_solimp.at[f, :3].set(solimp)
-    # the rim: a vertical plane on the side of the item away from the plate's
-    # centre, where a real plate's rim is (and where the camera image shows it).
-    # It belongs to the instance, not to the action: whether a tilted fork
-    # pushes the item towards the rim, along it or away from it depends on the
-    # heading the action takes relative to the item.
-    out = randomize.rim_direction(inst.xy)
-    cy, sy = jnp.cos(inst.yaw), jnp.sin(inst.yaw)
-    out_local = jnp.stack([cy * out[0] + sy * out[1], -sy * out[0] + cy * out[1]])
-    reach = _extent(shape, half, out_local) + inst.wall_gap
-    has_wall = jnp.asarray(bgs["wall"])[inst.background]
-    wall_pos = jnp.concatenate([inst.xy + reach * out, jnp.array([0.03])])
-    # without a rim the (infinite) plane waits far behind, still facing the item
-    far = jnp.concatenate([inst.xy + scene_lib.PARK * out, jnp.array([0.03])])
-    wall_pos = jnp.where(has_wall, wall_pos, far)
-    h = math.sqrt(0.5)  # quaternion turning the plane's normal (+z) to -out
-    wall_quat = jnp.stack([jnp.asarray(h), h * out[1], -h * out[0], jnp.asarray(0.0)])
-    mass, inertia = _mass_inertia(shape, half, inst.density)
-    b = scn.food_body
-    invw = m.body_invweight0.at[b].set(
-        m.body_invweight0[b]
-        * jnp.stack([m.body_mass[b] / mass, 3e-6 / jnp.mean(inertia)])
-    )
-    # rotation-tendon sites along the fork's x and y axes, in the food frame
-    food_rot = jnp.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    ex, ey = food_rot.T @ p.rot[:, 0], food_rot.T @ p.rot[:, 1]
-    site_pos = m.site_pos
-    for sid, v in zip(scn.food_sites, (ex, -ex, ey, -ey)):
-        site_pos = site_pos.at[sid].set(tines.ROT_LEVER * v)
-    return m.tree_replace(
-        {
-            "geom_size": geom_size,
-            "geom_friction": geom_friction,
-            "geom_solref": geom_solref,
-            "geom_solimp": geom_solimp,
-            "geom_pos": m.geom_pos.at[scn.wall_geom].set(wall_pos),
-            "geom_quat": m.geom_quat.at[scn.wall_geom].set(wall_quat),
-            "body_mass": m.body_mass.at[b].set(mass),
-            "body_inertia": m.body_inertia.at[b].set(inertia),
-            "body_invweight0": invw,
-            "site_pos": site_pos,
-        }
-    )
 
 
 def _embedded(scn: scene_lib.Scene, inst: Instances, d) -> tuple[jax.Array, jax.Array]:
@@ -227,12 +175,20 @@ def _batched_like(tree, like: jax.Array):
     return jax.tree.map(lambda x: jnp.where(same, x, x), tree)
 
 
-def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = False):
+def make_attempt(
+    scn: scene_lib.Scene,
+    params: SimParams,
+    with_trace: bool = False,
+    food_names: tuple[str, ...] | None = None,
+):
     """Builds the single-attempt function for a scene.
 
     Args:
       scn: the compiled scene (its fork mode is a structural choice).
-      params: backgrounds, execution-noise scale and episode length.
+      params: backgrounds, execution-noise scale, episode length, controller.
+      with_trace: also return the Trace.
+      food_names: names of the instances' food indices; needed when the
+        controller has per-food force thresholds.
 
     Returns:
       attempt(key, instance, action) -> Outcome, where key is a PRNG key
@@ -241,12 +197,23 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
       it returns (Outcome, Trace).
     """
     dt = float(scn.spec.dt)
-    inner = steps_per_sample(dt, params.episode_time)
+    inner = steps_per_sample(dt, episode_length(params))
+    ctrl = params.controller
+    lift_ok = success_lift(params)
+    if ctrl is not None:
+        controller_lib.check_controller(ctrl)
+        if ctrl.food_force and food_names is None:
+            raise ValueError("per-food force thresholds need make_attempt(food_names)")
+        limits = (
+            jnp.asarray(controller_lib.force_thresholds(ctrl, food_names))
+            if food_names is not None
+            else jnp.asarray([ctrl.force], jnp.float32)
+        )
+    branches = scn.tendon_branches
     arm_mode = scn.spec.mode == "arm"
     ten = jnp.asarray(scn.tendons)
     fq, fv = scn.food_qadr, scn.food_dadr
     row = scn.efc_tendon
-    moment = jnp.array([1.0, 1.0, 1.0] + [2.0 * tines.ROT_LEVER] * 3)
     along_path = check_tip_resistance(params.tip_resistance) == "path"
 
     def attempt(key: jax.Array, inst: Instances, action: jax.Array) -> Outcome:
@@ -254,6 +221,10 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
         z0 = inst.half_size[2]
         give = jnp.asarray(params.backgrounds["give"])[inst.background]
         p = actions.plan(action, inst.xy, inst.yaw, 2.0 * z0, 2.0 * z0, noise, give)
+        if ctrl is not None:
+            path = controller_lib.touch_path(ctrl, action, p, 2.0 * z0, noise.depth)
+            p = p._replace(start=path.start)
+            force_limit = limits[jnp.minimum(inst.food, limits.shape[0] - 1)]
         m = instance_model(scn, params.backgrounds, inst, p)
         d = _mjx(mjx.make_data, m)
         yaw_q = jnp.stack(
@@ -285,7 +256,7 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
         # second copy of collision and solver in the program, more than doubling
         # the time to trace it and nearly doubling the time to compile it.
         d = _mjx(mjx.kinematics, m, d)
-        insert_end = p.insert_time + actions.PAUSE
+        insert_end = p.insert_time + actions.PAUSE  # position control
         cut_dir = actions.path_shares(p) if along_path else jnp.array([1.0, 0.0])
 
         def step(c: _Carry, _):
@@ -304,7 +275,28 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
             m_t = m.tree_replace(
                 {"tendon_frictionloss": m.tendon_frictionloss.at[ten].set(caps)}
             )
-            pos, _ = actions.target(p, c.t + dt)
+            fork_pos, fork_rot = d.xpos[scn.fork_body], d.xmat[scn.fork_body]
+            f_w, tq_w = sensor.wrench(
+                d.site_xpos, branches, force, fork_pos, fork_rot, lengths, give
+            )
+            f_norm, tq_norm = jnp.linalg.norm(f_w), jnp.linalg.norm(tq_w)
+            if ctrl is None:
+                state = c.ctrl
+                pos, _ = actions.target(p, c.t + dt)
+                inserting = c.t < insert_end
+            else:
+                state, pos = controller_lib.step(
+                    ctrl,
+                    path,
+                    c.ctrl,
+                    c.t + dt,
+                    dt,
+                    f_norm,
+                    tq_norm,
+                    force_limit,
+                    fork_pos,
+                )
+                inserting = ~c.ctrl.stopped | (c.t < c.ctrl.t_stop + ctrl.hold)
             q_ref = c.q_ref
             if arm_mode:
                 dq = arm.ik_step(q_ref, pos, p.rot)
@@ -330,29 +322,41 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
                 lateral_slip=c.lateral_slip + lat_rate * dt,
                 peak_axial=jnp.maximum(c.peak_axial, jnp.abs(force[0])),
                 depth=jnp.maximum(c.depth, jnp.max(lengths)),
-                slip=jnp.where(c.t < insert_end, jnp.maximum(c.slip, moved), c.slip),
+                slip=jnp.where(inserting, jnp.maximum(c.slip, moved), c.slip),
                 nan=c.nan | bad,
                 lost=c.lost | (gap > LOST_DISTANCE),
                 t=c.t + dt,
+                ctrl=state,
+                target=pos,
+                peak_force=jnp.maximum(c.peak_force, f_norm),
+                peak_torque=jnp.maximum(c.peak_torque, tq_norm),
             )
-            return new, force * moment
+            return new, sensor.fork_frame(fork_rot, f_w, tq_w)
+
+        def judged(c: _Carry) -> jax.Array:
+            """Success if the attempt were judged now."""
+            lengths, _ = _embedded(scn, inst, c.data)
+            rise = c.data.qpos[fq + 2] - z0
+            on_fork = ~c.lost & (jnp.sum(lengths) > 0.0)
+            return ~c.nan & on_fork & (rise > lift_ok)
 
         def sample(c: _Carry, _):
             c, wrench = jax.lax.scan(step, c, None, length=inner)
-            pose = (c.data.qpos, actions.target(p, c.t)[0]) if with_trace else None
+            pose = (c.data.qpos, c.target, judged(c)) if with_trace else None
             return c, (jnp.mean(wrench, axis=0), pose)
 
         zero = jnp.zeros(())
         no = jnp.zeros((), bool)
-        carry = _Carry(d, q0, zero, zero, zero, zero, no, no, zero)
+        state0 = controller_lib.init_state(zero)
+        carry = _Carry(
+            d, q0, zero, zero, zero, zero, no, no, zero, state0, p.start, zero, zero
+        )
         carry = _batched_like(carry, p.insert_time)  # batched over every vmapped input
         carry, (haptic, poses) = jax.lax.scan(sample, carry, None, length=NUM_HAPTIC)
         d = carry.data
-        lengths, _ = _embedded(scn, inst, d)
         rise = d.qpos[fq + 2] - z0
         valid = ~carry.nan
-        on_fork = ~carry.lost & (jnp.sum(lengths) > 0.0)
-        success = valid & on_fork & (rise > SUCCESS_LIFT)
+        success = judged(carry)
         clean = lambda x: jnp.where(valid, x, 0.0)  # noqa: E731
         outcome = Outcome(
             success=success,
@@ -363,24 +367,34 @@ def make_attempt(scn: scene_lib.Scene, params: SimParams, with_trace: bool = Fal
             haptic=jnp.where(valid, haptic, 0.0),
             final_height=clean(rise),
             lateral_slip=clean(carry.lateral_slip),
+            peak_force=clean(carry.peak_force),
+            peak_torque=clean(carry.peak_torque),
+            tripped=valid & carry.ctrl.tripped,
         )
         if not with_trace:
             return outcome
-        trace = Trace(poses[0], poses[1], m.geom_size, m.geom_pos, m.geom_quat)
+        trace = Trace(
+            poses[0], poses[1], m.geom_size, m.geom_pos, m.geom_quat, poses[2]
+        )
         return outcome, trace
 
     return attempt
 
 
 def trace_actions(
-    scn: scene_lib.Scene, params: SimParams, instance: Instances, key: jax.Array
+    scn: scene_lib.Scene,
+    params: SimParams,
+    instance: Instances,
+    key: jax.Array,
+    food_names: tuple[str, ...] | None = None,
 ) -> tuple[Outcome, Trace]:
     """All six actions on one instance with the same noise key, with poses.
+
+    food_names: as for make_attempt (per-food force thresholds need them).
 
     Returns:
       Outcome and Trace with a leading axis of 6 (numpy).
     """
-    run = jax.jit(
-        jax.vmap(make_attempt(scn, params, with_trace=True), in_axes=(None, None, 0))
-    )
+    attempt = make_attempt(scn, params, with_trace=True, food_names=food_names)
+    run = jax.jit(jax.vmap(attempt, in_axes=(None, None, 0)))
     return jax.device_get(run(key, instance, jnp.arange(actions.NUM_ACTIONS)))
