@@ -107,7 +107,8 @@ def learner_keys(seed: jax.Array, base_seed: int) -> jax.Array:
 def state_bytes(bandit: Bandit, refactor: bool = False) -> int:
     """Bytes of one learner's state (float32): K (d'^2 (1 + refactor) + 2 d').
 
-    dlinucb holds two more [d', d'] matrices per arm, degreedy one.
+    dlinucb holds one more [d', d'] matrix per arm (M = V^-1 V~ V^-1) and one
+    more [d'] vector (theta), degreedy one more matrix (W) and vector (theta).
 
     A pooled learner (bandits/pooled.py) holds K (m^2 + 2 m) for its m pool rows.
     """
@@ -115,9 +116,10 @@ def state_bytes(bandit: Bandit, refactor: bool = False) -> int:
         rows = int(dict(bandit.options)["pool_size"])
         return 4 * bandit.num_arms * (rows * rows + 2 * rows)
     width = bandit.dim + 1
-    # the discounted learners also store W (and dlinucb W~) for their refresh
-    matrices = 1 + int(refactor) + {"dlinucb": 2, "degreedy": 1}.get(bandit.name, 0)
-    return 4 * bandit.num_arms * (width * width * matrices + 2 * width)
+    # the discounted learners store M (dlinucb) or W (degreedy), and theta
+    extra = int(bandit.name in ("dlinucb", "degreedy"))
+    matrices = 1 + int(refactor) + extra
+    return 4 * bandit.num_arms * (width * width * matrices + (2 + extra) * width)
 
 
 POOL_FORMS = ("auto", "dense", "pooled")

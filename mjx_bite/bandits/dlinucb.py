@@ -1,34 +1,58 @@
 """Discounted LinUCB (D-LinUCB) in loss form, with the two-matrix confidence width.
 
-argmin_a theta_a.x - alpha * sqrt(x^T V_a^-1 V~_a V_a^-1 x), where
+argmin_a theta_a.x - alpha * sqrt(x^T M_a x),  M_a = V_a^-1 V~_a V_a^-1, where
 
     V_a  = reg_t I + sum_s gamma^(t - s)  x_s x_s^T   (over the rounds arm a played)
     V~_a = reg~_t I + sum_s gamma^2(t - s) x_s x_s^T
     theta_a = V_a^-1 b_a,  b_a = sum_s gamma^(t - s) c_s x_s.
 
-V~ is the Gram matrix with the squared weights; V^-1 V~ V^-1 is the covariance of
-the weighted least-squares estimate in Russac et al.'s Theorem 1, and alpha plays
-the role of their beta_t (as alpha does for LinUCB). Every arm is discounted every
-round, so an arm left alone forgets its data and its width grows back toward
-the prior's. At gamma = 1, V~ = V and the learner makes LinUCB's decisions
-exactly (the width is then computed as LinUCB computes it, x^T V^-1 x).
+V~ is the Gram matrix with the squared weights; M = V^-1 V~ V^-1 is the covariance
+of the weighted least-squares estimate in Russac et al.'s Theorem 1, and alpha
+plays the role of their beta_t (as alpha does for LinUCB). Every arm is
+discounted every round, so an arm left alone forgets its data and its width grows
+back toward the prior's. At gamma = 1, V~ = V, M = V^-1 and the learner is LinUCB
+(the same decisions up to float32 rounding of the same quantities).
 
 How the state is kept (bandits/discount.py): W = V / gamma^j, W~ = V~ / gamma^2j,
-B = b / gamma^j in a frame anchored at the last refresh, W^-1 kept with one
-Sherman-Morrison update per round for the played arm. The scores are invariant
-under the frame's scale: theta = W^-1 B and V^-1 V~ V^-1 = W^-1 W~ W^-1. Cost per
-round: `select` reads W^-1 and W~ of every arm (u_a = W_a^-1 x, then u_a.W~_a u_a:
-two passes over [K, d', d'] where LinUCB makes one), `update` rewrites W^-1, W
-and W~ of one arm. The regulariser decays with the data inside a refresh block
-and is replenished at refresh (reg_t in [reg gamma^R, reg], R = restore_every;
-R = 1 is the paper's recursion), which re-factorises the K matrices W: O(K d'^3)
-per block.
+B = b / gamma^j in a frame anchored at the last refresh, so that a round adds
+w x x^T to W and w^2 x x^T to W~ of the played arm alone (w = gamma^-j). M is
+invariant under the frame's scale (V^-1 V~ V^-1 = W^-1 W~ W^-1) and so is theta
+(= W^-1 B), so the learner keeps P = W^-1, M and theta themselves and never W or
+W~. With u = P x, c = w / (1 + w x.u), m = M x and q = x.m, the round is
+
+    P' = P - c u u^T                                  (Sherman-Morrison)
+    M' = M - c (u m^T + m u^T) + c^2 (1 + q) u u^T    (= P' W~' P')
+    theta' = theta + c (l - x.theta) u,   B' = B + w l x   (loss l)
+
+(in M' the last term holds w^2 v v^T with v = P' x = c u / w).
+
+Cost per round: `select` reads M and theta (one [K, d', d'] pass, as LinUCB's
+reads A^-1: width x^T M_a x, mean theta_a.x); `update` reads and rewrites P and M
+of the played arm (its m = M_a x is select's product again). Memory per learner:
+K (2 d'^2 + 2 d') float32 (P, M, theta, B) plus K + 1 int32 (counts, j).
+
+The refresh moves the frame to now and replenishes the regulariser to reg
+(W <- g W + reg (1 - g) I, W~ <- g^2 W~ + reg (1 - g^2) I with g = gamma^j; reg_t
+stays in [reg gamma^R, reg] for blocks of at most R = restore_every rounds, R = 1
+being the paper's recursion). It needs neither W nor W~: with
+S = g I + reg (1 - g) P (symmetric positive definite, eigenvalues in [g, 1]
+because W >= reg I in the frame, so its condition number is at most gamma^-R),
+
+    P_new = S^-1 P,   M_new = g^2 S^-1 M S^-1 + reg (1 - g^2) P_new^2,
+    theta_new = P_new B_new,   B_new = g B
+
+(P_new W = S^-1, so P_new W~_new P_new expands to the M_new above). One Cholesky
+factorisation of S per arm, O(K d'^3) per block. Float32 error in P and M does
+not accumulate: an error in W (or W~) is discounted by gamma per round like the
+data, and theta is re-derived from B at every refresh. At gamma = 1 the refresh
+changes nothing (g = 1, S = I) but re-deriving theta = P B; P then drifts as
+LinUCB's A^-1 does.
 
 No pooled or deferred form: the replenishment is a shift of V by a multiple of I,
 which neither the pool-coordinate state (Z V^-1 Z^T) nor a buffer of rank-1
 corrections can represent; `bandits.make_for_runner` and sweeps run the plain
-form (what that costs: the write-back of LinUCB's update_form "set", and K
-[d', d'] inverses per learner even where a pool is narrower).
+form (what that costs: K [d', d'] matrices P and M per learner even where a pool
+is narrower).
 
 References:
   Russac, Vernade and Cappe. "Weighted Linear Bandits for Non-Stationary
@@ -43,6 +67,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import jax.scipy.linalg as jsl
 
 from mjx_bite.bandits import discount, ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
@@ -51,12 +76,60 @@ from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
 class DLinUCBState(NamedTuple):
     """State of one D-LinUCB learner in the frame of the last refresh."""
 
-    a_inv: jax.Array  # [K, d', d'] float32 W^-1 (V = gamma^j W)
-    b: jax.Array  # [K, d'] float32 B (b = gamma^j B)
-    design: jax.Array  # [K, d', d'] float32 W, for the replenishment at refresh
-    design_sq: jax.Array  # [K, d', d'] float32 W~ (V~ = gamma^2j W~)
+    a_inv: jax.Array  # [K, d', d'] float32 P = W^-1 (V = gamma^j W)
+    cov: jax.Array  # [K, d', d'] float32 M = W^-1 W~ W^-1 = V^-1 V~ V^-1
+    theta: jax.Array  # [K, d'] float32 W^-1 B, kept incrementally
+    b: jax.Array  # [K, d'] float32 B (b = gamma^j B), theta's source at refresh
     count: jax.Array  # [K] int32 pulls per arm
     steps: jax.Array  # [] int32 rounds j since the frame's anchor
+
+
+def cov_update(
+    cov_arm: jax.Array, u: jax.Array, m: jax.Array, x: jax.Array, scale: jax.Array
+) -> jax.Array:
+    """M' = P' W~' P' of one arm after the rank-1 step (weights w and w^2).
+
+    Args:
+      cov_arm: [d', d'] M of the played arm.
+      u: [d'] P x.
+      m: [d'] M x.
+      x: [d'] context.
+      scale: [] c = w / (1 + w x.u).
+
+    Returns:
+      [d', d'] M - c (u m^T + m u^T) + c^2 (1 + x.m) u u^T, exactly symmetric
+      (u_i m_j + m_i u_j is the same float sum as u_j m_i + m_j u_i).
+    """
+    cross = jnp.outer(u, m)
+    fresh = (scale * scale * (1.0 + jnp.dot(x, m))) * jnp.outer(u, u)
+    return cov_arm - scale * (cross + cross.T) + fresh
+
+
+def replenished(
+    a_inv: jax.Array, cov: jax.Array, b: jax.Array, decay: jax.Array, reg: jax.Array
+) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(P, M, theta) after W <- g W + reg (1 - g) I, W~ <- g^2 W~ + reg (1 - g^2) I.
+
+    Args:
+      a_inv: [d', d'] P = W^-1 of one arm.
+      cov: [d', d'] M of that arm.
+      b: [d'] B of that arm, already rescaled by g (the new frame's B).
+      decay: [] g = gamma^j in (0, 1].
+      reg: [] the regulariser.
+
+    Returns:
+      The new P [d', d'], M [d', d'] (both exactly symmetrised) and theta [d'].
+    """
+    eye = jnp.eye(a_inv.shape[-1], dtype=jnp.float32)
+    reg = jnp.asarray(reg, jnp.float32)
+    factor = jsl.cho_factor(decay * eye + (reg * (1.0 - decay)) * a_inv, lower=True)
+    a_new = jsl.cho_solve(factor, a_inv)  # S^-1 P (S and P commute)
+    a_new = 0.5 * (a_new + a_new.T)
+    left = jsl.cho_solve(factor, cov)  # S^-1 M; its transpose is M S^-1
+    two = jsl.cho_solve(factor, left.T)
+    cov_new = (decay * decay) * two + (reg * (1.0 - decay * decay)) * (a_new @ a_new)
+    cov_new = 0.5 * (cov_new + cov_new.T)
+    return a_new, cov_new, a_new @ b
 
 
 def make_dlinucb(
@@ -82,28 +155,33 @@ def make_dlinucb(
     width = dim + int(bias)
 
     def init(hp: Hyper, prior: Prior | None = None) -> DLinUCBState:
-        a_inv, b, gram = ridge.initial_statistics(num_arms, width, hp.reg, prior)
+        a_inv, b, _ = ridge.initial_statistics(num_arms, width, hp.reg, prior)
         return DLinUCBState(
             a_inv=a_inv,
+            cov=a_inv,  # W~ = W at t = 0 (earlier data weigh 1 in both): M = W^-1
+            theta=jnp.einsum("kij,kj->ki", a_inv, b),
             b=b,
-            design=gram,
-            design_sq=gram,  # earlier data weigh 1 in both Gram matrices at t = 0
             count=jnp.zeros((num_arms,), jnp.int32),
             steps=jnp.zeros((), jnp.int32),
         )
+
+    def _cov_products(state: DLinUCBState, x: jax.Array) -> jax.Array:
+        return jnp.einsum("kij,j->ki", state.cov, x)  # [K, d'] m_a = M_a x
 
     def select(
         key: jax.Array, state: DLinUCBState, x: jax.Array, hp: Hyper
     ) -> tuple[jax.Array, jax.Array]:
         del key  # deterministic
         x = augment(x, bias)
-        u = jnp.einsum("kij,j->ki", state.a_inv, x)  # [K, d'] W_a^-1 x
-        mean = jnp.einsum("kj,kj->k", state.b, u)
-        plain = jnp.einsum("kj,j->k", u, x)  # x^T V^-1 x: the width at gamma = 1
-        # u_a . W~_a u_a as two contractions (one pass over W~, then [K, d'])
-        two = jnp.einsum("ki,ki->k", u, jnp.einsum("kij,kj->ki", state.design_sq, u))
-        gamma = jnp.asarray(hp.gamma, jnp.float32)
-        width_sq = jnp.maximum(jnp.where(gamma < 1.0, two, plain), 0.0)
+        m = _cov_products(state, x)
+        width_sq = jnp.maximum(jnp.einsum("kj,j->k", m, x), 0.0)
+        # at gamma = 1, M is P bitwise and m = A^-1 x: LinUCB's mean b.u exactly
+        discounted = jnp.asarray(hp.gamma, jnp.float32) < 1.0
+        mean = jnp.where(
+            discounted,
+            jnp.einsum("kj,j->k", state.theta, x),
+            jnp.einsum("kj,kj->k", state.b, m),
+        )
         score = mean - jnp.asarray(hp.alpha, jnp.float32) * jnp.sqrt(width_sq)
         return jnp.argmin(score).astype(jnp.int32), jnp.float32(1.0)
 
@@ -118,32 +196,45 @@ def make_dlinucb(
         del prob  # deterministic: weight 1
         x = augment(x, bias)
         weight, steps = discount.round_weight(hp.gamma, state.steps)
-        # the same product as select's (and LinUCB's), so gamma = 1 is LinUCB bitwise
-        u = jnp.einsum("kij,j->ki", state.a_inv, x)[action]
-        outer = jnp.outer(x, x)
+        discounted = jnp.asarray(hp.gamma, jnp.float32) < 1.0
+        m = _cov_products(state, x)[action]  # select's product (XLA merges them)
+        # the played arm's P x; at gamma = 1 (M = P) select's product, as LinUCB's
+        u = jnp.where(discounted, state.a_inv[action] @ x, m)
+        scale = weight / (1.0 + weight * jnp.dot(x, u))
+        a_arm = state.a_inv[action] + ridge.rank_one_correction(u, x, weight)
+        cov_arm = jnp.where(
+            discounted, cov_update(state.cov[action], u, m, x, scale), a_arm
+        )  # at gamma = 1, W~ = W: M stays P bitwise
         loss = jnp.asarray(loss, jnp.float32)
+        innovation = loss - jnp.dot(x, state.theta[action])
         return DLinUCBState(
-            a_inv=state.a_inv.at[action].set(
-                ridge.downdate(state.a_inv[action], u, x, weight)
-            ),
-            b=state.b.at[action].add(weight * loss * x),
-            design=state.design.at[action].add(weight * outer),
-            design_sq=state.design_sq.at[action].add((weight * weight) * outer),
+            a_inv=state.a_inv.at[action].set(a_arm),
+            cov=state.cov.at[action].set(cov_arm),
+            theta=state.theta.at[action].add((scale * innovation) * u),
+            b=state.b.at[action].add((weight * loss) * x),
             count=state.count.at[action].add(1),
             steps=steps,
         )
 
     def refresh(state: DLinUCBState, hp: Hyper) -> DLinUCBState:
-        a_inv, design, b, decay = discount.reanchor(
-            state.a_inv, state.design, state.b, hp.gamma, hp.reg, state.steps
+        gamma = jnp.asarray(hp.gamma, jnp.float32)
+        decay = jnp.power(gamma, state.steps.astype(jnp.float32))
+        b = decay * state.b
+        a_inv, cov, theta = jax.vmap(replenished, in_axes=(0, 0, 0, None, None))(
+            state.a_inv, state.cov, b, decay, hp.reg
         )
-        design_sq = discount.replenish(state.design_sq, hp.reg, decay * decay)
+        keep = gamma >= 1.0  # nothing to replenish: P and M as they are
         return DLinUCBState(
-            a_inv, b, design, design_sq, state.count, jnp.zeros_like(state.steps)
+            a_inv=jnp.where(keep, state.a_inv, a_inv),
+            cov=jnp.where(keep, state.cov, cov),
+            theta=jnp.where(keep, jnp.einsum("kij,kj->ki", state.a_inv, b), theta),
+            b=b,
+            count=state.count,
+            steps=jnp.zeros_like(state.steps),
         )
 
     def theta(state: DLinUCBState) -> jax.Array:
-        return jnp.einsum("kij,kj->ki", state.a_inv, state.b)
+        return state.theta
 
     options = dict(bias=bias, restore_every=restore_every)
     return Bandit(

@@ -82,10 +82,11 @@ def test_options_change_widths(name):
         chex.assert_shape(
             (state.a_inv, state.b, state.gram), ((K, D, D), (K, D), (K, D, D))
         )
-    else:  # the discounted learners always store W for their refresh
+    else:  # the discounted learners store W (degreedy) or M (dlinucb) too
         state = bandits.make(name, K, D, bias=False).init(hp)
+        second = state.cov if name == "dlinucb" else state.design
         chex.assert_shape(
-            (state.a_inv, state.b, state.design), ((K, D, D), (K, D), (K, D, D))
+            (state.a_inv, state.b, second), ((K, D, D), (K, D), (K, D, D))
         )
     with pytest.raises(ValueError, match="prior has shapes"):  # prior includes bias
         bandits.make(name, K, D, bias=False).init(hp, _prior())
