@@ -108,7 +108,8 @@ def state_bytes(bandit: Bandit, refactor: bool = False) -> int:
     """Bytes of one learner's state (float32): K (d'^2 (1 + refactor) + 2 d').
 
     dlinucb holds one more [d', d'] matrix per arm (M = V^-1 V~ V^-1) and one
-    more [d'] vector (theta), degreedy one more matrix (W) and vector (theta).
+    more [d'] vector (theta), plus R (2 d' + 3) for its deferred form's buffer;
+    degreedy one more matrix (W) and vector (theta).
 
     A pooled learner (bandits/pooled.py) holds K (m^2 + 2 m) for its m pool rows.
     """
@@ -119,7 +120,11 @@ def state_bytes(bandit: Bandit, refactor: bool = False) -> int:
     # the discounted learners store M (dlinucb) or W (degreedy), and theta
     extra = int(bandit.name in ("dlinucb", "degreedy"))
     matrices = 1 + int(refactor) + extra
-    return 4 * bandit.num_arms * (width * width * matrices + (2 + extra) * width)
+    total = 4 * bandit.num_arms * (width * width * matrices + (2 + extra) * width)
+    options = dict(bandit.options)
+    if bandit.name == "dlinucb" and options["update_form"] == "deferred":
+        total += 4 * options["restore_every"] * (2 * width + 3)  # the step buffer
+    return total
 
 
 POOL_FORMS = ("auto", "dense", "pooled")

@@ -72,16 +72,38 @@ import jax.scipy.linalg as jsl
 from mjx_bite.bandits import discount, ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
 
+EXACT = jax.lax.Precision.HIGHEST  # small products; never TF32 on the statistics
+UPDATE_FORMS = ("auto", "set", "deferred")
+# "auto" defers from this augmented width d' up. Learner-steps/s x LinUCB's on the
+# 2-core CPU (same run, L = 256, T = 64): set 0.62x, deferred 0.51x at d = 32;
+# set 0.42x, deferred 0.69x at d = 128 (the switch lies between the two widths).
+DEFER_FROM_WIDTH = 64
+
+
+class Pending(NamedTuple):
+    """The block's rank-1 steps, not yet applied to P_0 and M_0 (R slots).
+
+    Slot j holds round j of the block (the state's `steps` slots are in use;
+    unused slots are zero, so they add nothing).
+    """
+
+    u: jax.Array  # [R, d'] float32 u_j = P_j x_j (P before step j)
+    m: jax.Array  # [R, d'] float32 m_j = M_j x_j
+    scale: jax.Array  # [R] float32 c_j = w_j / (1 + w_j x_j.u_j)
+    fresh: jax.Array  # [R] float32 c_j^2 (1 + x_j.m_j)
+    arm: jax.Array  # [R] int32 the arm of step j
+
 
 class DLinUCBState(NamedTuple):
     """State of one D-LinUCB learner in the frame of the last refresh."""
 
-    a_inv: jax.Array  # [K, d', d'] float32 P = W^-1 (V = gamma^j W)
-    cov: jax.Array  # [K, d', d'] float32 M = W^-1 W~ W^-1 = V^-1 V~ V^-1
-    theta: jax.Array  # [K, d'] float32 W^-1 B, kept incrementally
-    b: jax.Array  # [K, d'] float32 B (b = gamma^j B), theta's source at refresh
+    a_inv: jax.Array  # [K, d', d'] float32 P_0 = W^-1 at the refresh (V = gamma^j W)
+    cov: jax.Array  # [K, d', d'] float32 M_0 = W^-1 W~ W^-1 = V^-1 V~ V^-1, ditto
+    theta: jax.Array  # [K, d'] float32 W^-1 B now, kept incrementally
+    b: jax.Array  # [K, d'] float32 B now (b = gamma^j B), theta's source at refresh
+    pending: Pending | None  # the steps since the refresh (deferred form only)
     count: jax.Array  # [K] int32 pulls per arm
-    steps: jax.Array  # [] int32 rounds j since the frame's anchor
+    steps: jax.Array  # [] int32 rounds j since the frame's anchor (slots in use)
 
 
 def cov_update(
@@ -103,6 +125,62 @@ def cov_update(
     cross = jnp.outer(u, m)
     fresh = (scale * scale * (1.0 + jnp.dot(x, m))) * jnp.outer(u, u)
     return cov_arm - scale * (cross + cross.T) + fresh
+
+
+def empty(slots: int, width: int) -> Pending:
+    """A buffer of R = ``slots`` steps of width d', all zero."""
+    zeros = jnp.zeros((slots,), jnp.float32)
+    rows = jnp.zeros((slots, width), jnp.float32)
+    return Pending(rows, rows, zeros, zeros, jnp.zeros((slots,), jnp.int32))
+
+
+def _owners(pending: Pending, num_arms: int) -> jax.Array:
+    """[R, K] one-hot arm of each slot."""
+    return jax.nn.one_hot(pending.arm, num_arms, dtype=jnp.float32)
+
+
+def now_products(
+    state: DLinUCBState, x: jax.Array
+) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """The deferred form's products at context x [d'].
+
+    M_now x = M_0 x + sum over the block's steps j of arm a of
+    (c_j^2 (1 + q_j) (u_j.x) - c_j (m_j.x)) u_j - c_j (u_j.x) m_j, and
+    P_now x = P_0 x - sum_j c_j (u_j.x) u_j over the steps of that arm.
+
+    Returns:
+      (M_now x [K, d'] for every arm, c_j (u_j.x) [R], u_j.x [R]).
+    """
+    pending = state.pending
+    num_arms = state.cov.shape[0]
+    ux = jnp.dot(pending.u, x, precision=EXACT)  # [R]
+    mx = jnp.dot(pending.m, x, precision=EXACT)
+    on_u = pending.fresh * ux - pending.scale * mx  # [R]
+    on_m = pending.scale * ux
+    # each slot's row summed into its arm's (R d' work, not K R d')
+    rows = on_u[:, None] * pending.u - on_m[:, None] * pending.m  # [R, d']
+    stale = jnp.einsum("kij,j->ki", state.cov, x)  # the one pass over [K, d', d']
+    m_now = stale + jax.ops.segment_sum(rows, pending.arm, num_arms)
+    return m_now, on_m, ux
+
+
+def flush(state: DLinUCBState) -> tuple[jax.Array, jax.Array]:
+    """(P_now, M_now) [K, d', d']: the block's steps applied in bulk.
+
+    P_now = P_0 - sum_j c_j u_j u_j^T and M_now = M_0 + H + H^T with
+    H = sum_j u_j (c_j^2 (1 + q_j) / 2 u_j - c_j m_j)^T, per arm: two batched
+    products of [d', R] by [R, d'] per arm (both results exactly symmetrised).
+    """
+    pending = state.pending
+    owners = _owners(pending, state.cov.shape[0])
+    half = 0.5 * pending.fresh[:, None] * pending.u - pending.scale[:, None] * pending.m
+    a_inv = state.a_inv - jnp.einsum(
+        "rk,ri,rj->kij", owners * pending.scale[:, None], pending.u, pending.u,
+        precision=EXACT,
+    )  # fmt: skip
+    lift = jnp.einsum("rk,ri,rj->kij", owners, pending.u, half, precision=EXACT)
+    cov = state.cov + (lift + jnp.swapaxes(lift, 1, 2))
+    return 0.5 * (a_inv + jnp.swapaxes(a_inv, 1, 2)), cov
 
 
 def replenished(
@@ -138,6 +216,7 @@ def make_dlinucb(
     *,
     bias: bool = True,
     restore_every: int = discount.DEFAULT_RESTORE_EVERY,
+    update_form: str = "set",
 ) -> Bandit:
     """Makes a D-LinUCB learner (reads alpha, reg and gamma).
 
@@ -147,12 +226,30 @@ def make_dlinucb(
       bias: prepend a constant-1 feature.
       restore_every: R, the most rounds between refreshes (the runner's cap):
         the regulariser is replenished at every refresh.
+      update_form: how a step reaches P and M (the same learner up to float32
+        rounding). "set" rewrites the played arm's P and M every round; at
+        gamma = 1 it makes LinUCB's decisions bitwise. "deferred" leaves P_0
+        and M_0 as they were at the refresh and keeps the block's steps in a
+        buffer of R slots that `select` and `update` account for exactly, and
+        `refresh` applies in bulk, so a step reads the K matrices M once (plus
+        P_0 of the played arm and the buffer) and writes none; code that calls
+        `update` itself must then refresh at least every R updates (one more
+        turns the scores into NaN). "auto": "deferred" for
+        d' >= DEFER_FROM_WIDTH, else "set"; what `bandits.make_for_runner`
+        (sweeps, replay, protocol) asks for.
 
     Returns:
       A Bandit.
     """
     restore_every = discount.check_restore_every(restore_every)
+    if update_form not in UPDATE_FORMS:
+        raise ValueError(
+            f"update_form must be one of {UPDATE_FORMS}, got {update_form!r}"
+        )
     width = dim + int(bias)
+    if update_form == "auto":
+        update_form = "deferred" if width >= DEFER_FROM_WIDTH else "set"
+    is_deferred = update_form == "deferred"
 
     def init(hp: Hyper, prior: Prior | None = None) -> DLinUCBState:
         a_inv, b, _ = ridge.initial_statistics(num_arms, width, hp.reg, prior)
@@ -161,26 +258,31 @@ def make_dlinucb(
             cov=a_inv,  # W~ = W at t = 0 (earlier data weigh 1 in both): M = W^-1
             theta=jnp.einsum("kij,kj->ki", a_inv, b),
             b=b,
+            pending=empty(restore_every, width) if is_deferred else None,
             count=jnp.zeros((num_arms,), jnp.int32),
             steps=jnp.zeros((), jnp.int32),
         )
 
-    def _cov_products(state: DLinUCBState, x: jax.Array) -> jax.Array:
-        return jnp.einsum("kij,j->ki", state.cov, x)  # [K, d'] m_a = M_a x
+    def _products(state: DLinUCBState, x: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """(M_now x [K, d'], the buffer's coefficients on u_j for P_now x [R])."""
+        if is_deferred:
+            m_now, on_m, _ = now_products(state, x)
+            return m_now, on_m
+        return jnp.einsum("kij,j->ki", state.cov, x), jnp.zeros((0,), jnp.float32)
 
     def select(
         key: jax.Array, state: DLinUCBState, x: jax.Array, hp: Hyper
     ) -> tuple[jax.Array, jax.Array]:
         del key  # deterministic
         x = augment(x, bias)
-        m = _cov_products(state, x)
-        width_sq = jnp.maximum(jnp.einsum("kj,j->k", m, x), 0.0)
-        # at gamma = 1, M is P bitwise and m = A^-1 x: LinUCB's mean b.u exactly
-        discounted = jnp.asarray(hp.gamma, jnp.float32) < 1.0
+        m_now = _products(state, x)[0]  # the one pass over [K, d', d']
+        width_sq = jnp.maximum(jnp.einsum("kj,j->k", m_now, x), 0.0)
+        # at gamma = 1, M = P and m = A^-1 x: LinUCB's mean b.u (in the set form
+        # bitwise, as M stays P bitwise there)
         mean = jnp.where(
-            discounted,
+            jnp.asarray(hp.gamma, jnp.float32) < 1.0,
             jnp.einsum("kj,j->k", state.theta, x),
-            jnp.einsum("kj,kj->k", state.b, m),
+            jnp.einsum("kj,kj->k", state.b, m_now),
         )
         score = mean - jnp.asarray(hp.alpha, jnp.float32) * jnp.sqrt(width_sq)
         return jnp.argmin(score).astype(jnp.int32), jnp.float32(1.0)
@@ -195,40 +297,65 @@ def make_dlinucb(
     ) -> DLinUCBState:
         del prob  # deterministic: weight 1
         x = augment(x, bias)
+        action = jnp.asarray(action, jnp.int32)
         weight, steps = discount.round_weight(hp.gamma, state.steps)
         discounted = jnp.asarray(hp.gamma, jnp.float32) < 1.0
-        m = _cov_products(state, x)[action]  # select's product (XLA merges them)
-        # the played arm's P x; at gamma = 1 (M = P) select's product, as LinUCB's
-        u = jnp.where(discounted, state.a_inv[action] @ x, m)
+        m_now, on_m = _products(state, x)  # select's (XLA merges them)
+        m = m_now[action]
+        u = state.a_inv[action] @ x  # the played arm's P only
+        if is_deferred:  # P_now x = P_0 x - sum_j c_j (u_j.x) u_j over its steps
+            mine = jnp.where(state.pending.arm == action, on_m, 0.0)  # [R]
+            u = u - jnp.dot(mine, state.pending.u, precision=EXACT)
+        else:  # at gamma = 1 (M = P) select's product, as LinUCB's
+            u = jnp.where(discounted, u, m)
         scale = weight / (1.0 + weight * jnp.dot(x, u))
-        a_arm = state.a_inv[action] + ridge.rank_one_correction(u, x, weight)
-        cov_arm = jnp.where(
-            discounted, cov_update(state.cov[action], u, m, x, scale), a_arm
-        )  # at gamma = 1, W~ = W: M stays P bitwise
         loss = jnp.asarray(loss, jnp.float32)
         innovation = loss - jnp.dot(x, state.theta[action])
-        return DLinUCBState(
-            a_inv=state.a_inv.at[action].set(a_arm),
-            cov=state.cov.at[action].set(cov_arm),
+        new = state._replace(
             theta=state.theta.at[action].add((scale * innovation) * u),
             b=state.b.at[action].add((weight * loss) * x),
             count=state.count.at[action].add(1),
             steps=steps,
         )
+        if not is_deferred:
+            a_arm = state.a_inv[action] + ridge.rank_one_correction(u, x, weight)
+            cov_arm = jnp.where(
+                discounted, cov_update(state.cov[action], u, m, x, scale), a_arm
+            )  # at gamma = 1, W~ = W: M stays P bitwise
+            return new._replace(
+                a_inv=state.a_inv.at[action].set(a_arm),
+                cov=state.cov.at[action].set(cov_arm),
+            )
+        # R steps without a refresh: the extra one poisons the scores (NaN)
+        # instead of dropping a step silently
+        scale = jnp.where(state.steps < restore_every, scale, jnp.nan)
+        slot = jnp.minimum(state.steps, restore_every - 1)
+        pending = state.pending
+        return new._replace(
+            pending=Pending(
+                u=pending.u.at[slot].set(u),
+                m=pending.m.at[slot].set(m),
+                scale=pending.scale.at[slot].set(scale),
+                fresh=pending.fresh.at[slot].set(scale * scale * (1.0 + x @ m)),
+                arm=pending.arm.at[slot].set(action),
+            )
+        )
 
     def refresh(state: DLinUCBState, hp: Hyper) -> DLinUCBState:
+        a_now, cov_now = flush(state) if is_deferred else (state.a_inv, state.cov)
         gamma = jnp.asarray(hp.gamma, jnp.float32)
         decay = jnp.power(gamma, state.steps.astype(jnp.float32))
         b = decay * state.b
         a_inv, cov, theta = jax.vmap(replenished, in_axes=(0, 0, 0, None, None))(
-            state.a_inv, state.cov, b, decay, hp.reg
+            a_now, cov_now, b, decay, hp.reg
         )
         keep = gamma >= 1.0  # nothing to replenish: P and M as they are
         return DLinUCBState(
-            a_inv=jnp.where(keep, state.a_inv, a_inv),
-            cov=jnp.where(keep, state.cov, cov),
-            theta=jnp.where(keep, jnp.einsum("kij,kj->ki", state.a_inv, b), theta),
+            a_inv=jnp.where(keep, a_now, a_inv),
+            cov=jnp.where(keep, cov_now, cov),
+            theta=jnp.where(keep, jnp.einsum("kij,kj->ki", a_now, b), theta),
             b=b,
+            pending=empty(restore_every, width) if is_deferred else None,
             count=state.count,
             steps=jnp.zeros_like(state.steps),
         )
@@ -236,7 +363,7 @@ def make_dlinucb(
     def theta(state: DLinUCBState) -> jax.Array:
         return state.theta
 
-    options = dict(bias=bias, restore_every=restore_every)
+    options = dict(bias=bias, restore_every=restore_every, update_form=update_form)
     return Bandit(
         "dlinucb", num_arms, dim, init, select, update, refresh, theta,
         max_refresh_every=restore_every, options=tuple(sorted(options.items())),

@@ -40,7 +40,7 @@ def _lints_noise(key, horizon):
     return np.asarray(jax.jit(jax.vmap(draw))(ts))
 
 
-def _agreement(name, dim, horizon, hyper=None, restore_every=64):
+def _agreement(name, dim, horizon, hyper=None, restore_every=64, **options):
     """Teacher-forced float32 decisions vs the float64 reference, cold and warm."""
     env, params = make_synthetic(jax.random.key(dim), dim, num_arms=K, pool_size=256)
     key = jax.random.key(7)
@@ -65,7 +65,8 @@ def _agreement(name, dim, horizon, hyper=None, restore_every=64):
         )  # fmt: skip
         for p in (None, prior)
     ]
-    options = {} if name == "lints" else {"restore_every": restore_every}
+    if name != "lints":
+        options["restore_every"] = restore_every
     bandit = bandits.make(name, K, dim, **options)
     priors = jax.tree.map(lambda v: jnp.stack([jnp.zeros_like(v), v]), prior)
     refresh = bandit.max_refresh_every or 256
@@ -86,22 +87,28 @@ def test_agrees_with_float64_reference_small(name):
     _agreement(name, dim=16, horizon=1500)
 
 
-@pytest.mark.parametrize("gamma", [0.95, 0.99])
-def test_dlinucb_agrees_across_gamma(gamma):
+@pytest.mark.parametrize("form", ["set", "deferred"])
+@pytest.mark.parametrize("gamma", [0.95, 0.99, 1.0])
+def test_dlinucb_agrees_across_gamma(gamma, form):
     hyper = dict(HYPER["dlinucb"], gamma=gamma)
-    _agreement("dlinucb", dim=16, horizon=1500, hyper=hyper)
+    _agreement("dlinucb", dim=16, horizon=1500, hyper=hyper, update_form=form)
 
 
-def test_dlinucb_restore_every_round_is_the_papers_recursion():
+@pytest.mark.parametrize("form", ["set", "deferred"])
+def test_dlinucb_restore_every_round_is_the_papers_recursion(form):
     """R = 1 replenishes (1 - gamma) reg I every round: Russac et al.'s V_t."""
-    _agreement("dlinucb", dim=8, horizon=300, restore_every=1)
+    _agreement("dlinucb", dim=8, horizon=300, restore_every=1, update_form=form)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(reference_drift.LEARNERS))
-def test_agrees_with_float64_reference(name):
+@pytest.mark.parametrize(
+    "name,options",
+    [(n, {}) for n in sorted(reference_drift.LEARNERS)]
+    + [("dlinucb", {"update_form": "deferred"})],
+)
+def test_agrees_with_float64_reference(name, options):
     """T = 10000, d = 64, float32 vs float64, cold and warm-started."""
-    _agreement(name, dim=64, horizon=10_000)
+    _agreement(name, dim=64, horizon=10_000, **options)
 
 
 def test_reference_recursion_is_the_weighted_gram():
@@ -151,6 +158,47 @@ def test_gamma_one_is_the_undiscounted_learner(name, plain, epsilon):
 
     for pri in (None, prior):
         np.testing.assert_array_equal(actions(name, pri), actions(plain, pri))
+
+
+def test_dlinucb_deferred_form_equals_set_form():
+    """After a block, the deferred form's P, M and theta (applied at refresh)
+    equal those the set form wrote every round; M = V^-1 V~ V^-1 of the float64
+    reference; one update past R rounds without a refresh turns scores to NaN."""
+    dim, rounds, reg, gamma = 5, 24, 0.7, 0.9
+    rng = np.random.default_rng(4)
+    xs = rng.normal(size=(rounds, dim)).astype(np.float32)
+    arms = rng.integers(0, 3, rounds).astype(np.int32)
+    losses = rng.uniform(size=rounds).astype(np.float32)
+    hp = bandits.Hyper(*(jnp.float32(v) for v in (0.3, reg, 0.0, gamma)))
+    states = {}
+    for form in ("set", "deferred"):
+        bandit = bandits.make("dlinucb", 3, dim, restore_every=rounds, update_form=form)
+        state = bandit.init(hp)
+        for x, a, c in zip(xs, arms, losses, strict=True):
+            state = bandit.update(state, x, a, c, 1.0, hp)
+        states[form] = (bandit, state)
+    x = jnp.asarray(xs[0])
+    picks = {f: int(b.select(None, st, x, hp)[0]) for f, (b, st) in states.items()}
+    assert picks["set"] == picks["deferred"]
+    states = {f: b.refresh(st, hp) for f, (b, st) in states.items()}
+    for field in ("a_inv", "cov", "theta", "b"):
+        np.testing.assert_allclose(
+            getattr(states["deferred"], field), getattr(states["set"], field),
+            rtol=2e-5, atol=2e-6,
+        )  # fmt: skip
+    ref = reference_drift.init(3, dim + 1, reg, None)
+    for x, a, c in zip(xs, arms, losses, strict=True):
+        z = np.concatenate([[1.0], x.astype(np.float64)])
+        reference_drift.update(ref, z, int(a), float(c), 1.0, gamma)
+    reference_drift.replenish(ref, reg, gamma, rounds)
+    v_inv = np.linalg.inv(ref.gram)
+    want = v_inv @ ref.gram_sq @ v_inv
+    np.testing.assert_allclose(states["deferred"].cov, want, rtol=1e-4, atol=1e-6)
+    bandit = bandits.make("dlinucb", 3, dim, restore_every=2, update_form="deferred")
+    state = bandit.init(hp)
+    for x, a, c in zip(xs[:3], arms[:3], losses[:3], strict=True):
+        state = bandit.update(state, x, a, c, 1.0, hp)  # the third is one too many
+    assert np.isnan(np.asarray(bandit.refresh(state, hp).cov)).any()
 
 
 def test_discounting_forgets():
@@ -288,15 +336,19 @@ def test_lints_determinism_and_scale_zero():
 # --------------------------------------------------------------------- vmap
 
 
-@pytest.mark.parametrize("name", sorted(reference_drift.LEARNERS))
-def test_vmapped_runs_equal_single_runs(name):
+@pytest.mark.parametrize(
+    "name,options",
+    [(n, {}) for n in sorted(reference_drift.LEARNERS)]
+    + [("dlinucb", {"update_form": "deferred"})],
+)
+def test_vmapped_runs_equal_single_runs(name, options):
     """Learner i of a vmapped run (its own alpha, reg, epsilon, gamma, key) equals
     the same learner run alone, across refreshes."""
     dim, horizon = 6, 150
     env, params = make_synthetic(jax.random.key(2), dim, num_arms=K, pool_size=32)
-    bandit = bandits.make(
-        name, K, dim, **({} if name == "lints" else {"restore_every": 16})
-    )
+    if name != "lints":
+        options = dict(options, restore_every=16)
+    bandit = bandits.make(name, K, dim, **options)
     run = runner.make_run(bandit, env, horizon, checkpoints=(horizon,), record=True)
     hp = bandits.Hyper(
         alpha=jnp.asarray([0.0, 0.3, 1.0], jnp.float32),
@@ -323,11 +375,18 @@ def test_discounted_learners_cap_the_refresh_interval():
         assert bandits.make(name, K, 4, restore_every=8).max_refresh_every == 8
         with pytest.raises(ValueError, match="restore_every"):
             bandits.make(name, K, 4, restore_every=0)
-        # no write-back option: the runner's learner is the plain one
-        assert (
-            bandits.make_for_runner(name, K, 512).options
-            == bandits.make(name, K, 512).options
-        )
+    # no write-back option for degreedy: the runner's learner is the plain one
+    assert (
+        bandits.make_for_runner("degreedy", K, 512).options
+        == bandits.make("degreedy", K, 512).options
+    )
+    # dlinucb: the runner's defers from DEFER_FROM_WIDTH, `make`'s never does
+    assert dict(bandits.make("dlinucb", K, 512).options)["update_form"] == "set"
+    wide = dict(bandits.make_for_runner("dlinucb", K, 512).options)
+    narrow = dict(bandits.make_for_runner("dlinucb", K, 8).options)
+    assert (wide["update_form"], narrow["update_form"]) == ("deferred", "set")
+    with pytest.raises(ValueError, match="update_form"):
+        bandits.make("dlinucb", K, 4, update_form="add")
     lints_wide = bandits.make_for_runner("lints", K, 512)
     assert dict(lints_wide.options)["update_form"] == "deferred"
 
