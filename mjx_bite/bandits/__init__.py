@@ -56,11 +56,11 @@ def make_for_runner(name: str, num_arms: int = 6, dim: int = 128, **options) -> 
     """``make`` for learners that `run.make_run` steps (sweeps, replay, protocol).
 
     The runner refreshes as often as the learner needs (`Bandit.max_refresh_every`),
-    so LinUCB and LinTS may use their faster write-back at large d
-    (update_form="auto", see linucb.py) unless ``options`` choose one. The
-    discounted learners (dlinucb, degreedy) have no such option and run their
-    plain form (see dlinucb.py for what that costs). Code that calls `update` in its own
-    loop should use ``make``, whose learners need no refresh for correctness.
+    so LinUCB, LinTS and D-LinUCB may use their faster write-back at large d
+    (update_form="auto", see linucb.py and dlinucb.py) unless ``options`` choose
+    one. degreedy has no such option and runs its plain form. Code that calls
+    `update` in its own loop should use ``make``, whose learners need no refresh
+    for correctness.
     """
     factory = ALGORITHMS[name][0] if name in ALGORITHMS else None
     if factory is not None and "update_form" in inspect.signature(factory).parameters:

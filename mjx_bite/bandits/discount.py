@@ -34,9 +34,9 @@ at most R rounds (`restore_every`, the runner's cap via Bandit.max_refresh_every
 the weights gamma^-j stay <= gamma^-R, and float32 keeps its accuracy. R = 1 is
 the paper's recursion exactly; gamma = 1 leaves the statistics untouched (the
 learners then equal LinUCB / epsilon-greedy decision for decision). Cost: a round
-as LinUCB's (plus D-LinUCB's second matrix); a refresh K Cholesky factorisations,
-O(K d'^3), to be amortised over the block. The learners store W itself (one more
-[K, d', d'] array) because the replenishment needs it.
+as LinUCB's; a refresh K Cholesky factorisations, O(K d'^3), to be amortised over
+the block. degreedy stores W itself (one more [K, d', d'] array) because its
+replenishment needs it; dlinucb replenishes from W^-1 and M alone (dlinucb.py).
 
 References:
   Russac, Vernade and Cappe. "Weighted Linear Bandits for Non-Stationary

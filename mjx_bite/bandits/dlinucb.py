@@ -11,7 +11,8 @@ of the weighted least-squares estimate in Russac et al.'s Theorem 1, and alpha
 plays the role of their beta_t (as alpha does for LinUCB). Every arm is
 discounted every round, so an arm left alone forgets its data and its width grows
 back toward the prior's. At gamma = 1, V~ = V, M = V^-1 and the learner is LinUCB
-(the same decisions up to float32 rounding of the same quantities).
+(update_form "set": LinUCB's decisions bitwise; "deferred": up to float32
+rounding, as LinUCB's own deferred form).
 
 How the state is kept (bandits/discount.py): W = V / gamma^j, W~ = V~ / gamma^2j,
 B = b / gamma^j in a frame anchored at the last refresh, so that a round adds
@@ -27,9 +28,12 @@ W~. With u = P x, c = w / (1 + w x.u), m = M x and q = x.m, the round is
 (in M' the last term holds w^2 v v^T with v = P' x = c u / w).
 
 Cost per round: `select` reads M and theta (one [K, d', d'] pass, as LinUCB's
-reads A^-1: width x^T M_a x, mean theta_a.x); `update` reads and rewrites P and M
-of the played arm (its m = M_a x is select's product again). Memory per learner:
-K (2 d'^2 + 2 d') float32 (P, M, theta, B) plus K + 1 int32 (counts, j).
+reads A^-1: width x^T M_a x, mean theta_a.x). `update` (its m = M_a x is select's
+product again) reads P of the played arm for u; update_form "set" then rewrites
+that arm's P and M, "deferred" writes only a slot of a buffer (u, m, c, c^2 (1 +
+q), arm) that `select` and `update` read in O(R d') and `refresh` applies in
+bulk before it replenishes. Memory per learner: K (2 d'^2 + 2 d') float32 (P,
+M, theta, B) plus K + 1 int32 (counts, j); the deferred form R (2 d' + 3) more.
 
 The refresh moves the frame to now and replenishes the regulariser to reg
 (W <- g W + reg (1 - g) I, W~ <- g^2 W~ + reg (1 - g^2) I with g = gamma^j; reg_t
@@ -48,11 +52,11 @@ data, and theta is re-derived from B at every refresh. At gamma = 1 the refresh
 changes nothing (g = 1, S = I) but re-deriving theta = P B; P then drifts as
 LinUCB's A^-1 does.
 
-No pooled or deferred form: the replenishment is a shift of V by a multiple of I,
-which neither the pool-coordinate state (Z V^-1 Z^T) nor a buffer of rank-1
-corrections can represent; `bandits.make_for_runner` and sweeps run the plain
-form (what that costs: K [d', d'] matrices P and M per learner even where a pool
-is narrower).
+No pooled form: the replenishment is a shift of V by a multiple of I, which the
+pool-coordinate state (Z V^-1 Z^T) cannot represent (what that costs: K
+[d', d'] matrices P and M per learner even where a pool is narrower). The
+deferred form's buffer holds one block's steps only, so every refresh applies it
+before the replenishment.
 
 References:
   Russac, Vernade and Cappe. "Weighted Linear Bandits for Non-Stationary
