@@ -107,23 +107,26 @@ def state_bytes(bandit: Bandit, refactor: bool = False) -> int:
     """Bytes of one learner's state (float32): K (d'^2 (1 + refactor) + 2 d').
 
     A pooled learner (bandits/pooled.py) holds K (m^2 + 2 m) for its m pool rows;
-    LinUCB's deferred form adds its buffer of M corrections, M (d' + 2); the
-    discounted learners hold more matrices per arm (EXTRA_MATRICES).
+    LinUCB's deferred form adds its buffer of M corrections, M (d' + 2). dlinucb
+    holds one more [d', d'] matrix per arm (M = V^-1 V~ V^-1) and one more [d']
+    vector (theta), plus R (2 d' + 3) for its deferred form's buffer; degreedy
+    one more matrix (W) and vector (theta).
     """
     if bandit.takes_index:
         rows = int(dict(bandit.options)["pool_size"])
         return 4 * bandit.num_arms * (rows * rows + 2 * rows)
     width = bandit.dim + 1
-    slots = int(dict(bandit.options).get("deferred_slots", 0))
-    matrices = 1 + int(refactor) + EXTRA_MATRICES.get(bandit.name, 0)
-    return 4 * bandit.num_arms * (width * width * matrices + 2 * width) + 4 * slots * (
-        width + 2
-    )
-
-
-# [d', d'] matrices per arm beyond LinUCB's one: the discounted learners also
-# store W (and dlinucb W~) for the refresh that restores the regulariser
-EXTRA_MATRICES = {"dlinucb": 2, "degreedy": 1}
+    options = dict(bandit.options)
+    # the discounted learners store M (dlinucb) or W (degreedy), and theta
+    extra = int(bandit.name in ("dlinucb", "degreedy"))
+    matrices = 1 + int(refactor) + extra
+    total = 4 * bandit.num_arms * (width * width * matrices + (2 + extra) * width)
+    if bandit.name == "dlinucb":
+        if options.get("update_form") == "deferred":
+            total += 4 * options["restore_every"] * (2 * width + 3)  # step buffer
+        return total
+    slots = int(options.get("deferred_slots", 0))
+    return total + 4 * slots * (width + 2)
 
 
 # On a CPU, chunks beyond a few hundred learners leave the caches and have been
