@@ -43,6 +43,18 @@ from mjx_bite.sim import skewer  # noqa: E402
 from mjx_bite.sim.actions import ACTION_NAMES  # noqa: E402
 
 
+def random_batch(table, batch: int, seed: int) -> tuple:
+    """(instances, actions [B], keys [B]) of B random attempts: food, background
+    and action drawn uniformly from the seed."""
+    key = jax.random.key(seed)
+    rng = np.random.default_rng(seed)
+    food = rng.integers(0, len(table.names), batch)
+    bg = rng.integers(0, 3, batch)
+    inst = sim.sample_instances(jax.random.fold_in(key, 0), table, food, bg)
+    act = jnp.asarray(rng.integers(0, 6, batch), jnp.int32)
+    return inst, act, jax.random.split(jax.random.fold_in(key, 1), batch)
+
+
 def sim_params(controller: str, episode_time: float | None = None):
     """SimParams of a controller name (until_touch: the 2019 defaults)."""
     ctrl = sim.controller.make_controller(controller)
@@ -76,20 +88,14 @@ def bench_one(
     params = sim_params(controller, episode_time)
     attempt = skewer.make_attempt(scn, params, food_names=table.names)
     runner = outcomes.make_runner(attempt)
-    key = jax.random.key(seed)
-    rng = np.random.default_rng(seed)
-    food = rng.integers(0, len(table.names), batch)
-    bg = rng.integers(0, 3, batch)
-    inst = sim.sample_instances(jax.random.fold_in(key, 0), table, food, bg)
-    act = jnp.asarray(rng.integers(0, 6, batch), jnp.int32)
-    keys = jax.random.split(jax.random.fold_in(key, 1), batch)
+    inst, act, keys = random_batch(table, batch, seed)
     t0 = time.perf_counter()
     compiled = runner.lower(keys, inst, act).compile()
     compile_s = time.perf_counter() - t0
     jax.block_until_ready(compiled(keys, inst, act))  # warm-up
     times, nan = [], 0
     for r in range(repeats):
-        keys = jax.random.split(jax.random.fold_in(key, 2 + r), batch)
+        keys = jax.random.split(jax.random.fold_in(jax.random.key(seed), 2 + r), batch)
         t0 = time.perf_counter()
         out = jax.block_until_ready(compiled(keys, inst, act))
         times.append(time.perf_counter() - t0)
@@ -207,13 +213,7 @@ def wait_study(wait: float, batch: int, seed: int, shape: int = -1) -> list[str]
     run = jax.jit(
         jax.vmap(skewer.make_attempt(scn, params, True, food_names=table.names))
     )
-    key = jax.random.key(seed + 500)
-    rng = np.random.default_rng(seed + 500)
-    food = rng.integers(0, len(table.names), batch)
-    bg = rng.integers(0, 3, batch)
-    inst = sim.sample_instances(jax.random.fold_in(key, 0), table, food, bg)
-    act = jnp.asarray(rng.integers(0, 6, batch), jnp.int32)
-    keys = jax.random.split(jax.random.fold_in(key, 1), batch)
+    inst, act, keys = random_batch(table, batch, seed + 500)
     t0 = time.perf_counter()
     out, trace = jax.device_get(run(keys, inst, act))
     wall = time.perf_counter() - t0

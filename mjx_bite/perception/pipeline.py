@@ -98,33 +98,37 @@ def _noop(_: int) -> None:
     return None
 
 
+def _render_view(spec, table, progress, view: int = 0) -> tuple:
+    """(rgbd [N, R, R, 4], centre [N, 2]) of one view of every instance."""
+    return render.render_instances(
+        jax.random.fold_in(jax.random.key(spec.seed), 0),
+        _instances(table),
+        appearance.appearance_table(tuple(table.food_names)),
+        spec.render,
+        spec.render_chunk,
+        progress,
+        view=view,
+    )
+
+
 def render_crops(spec, table, cache: pathlib.Path | None, progress) -> tuple:
     """Crops of every instance (cached): (rgbd, centre, key, hit)."""
-    look = appearance.appearance_table(tuple(table.food_names))
-    inst = _instances(table)
     key = content_hash(
         {
             "kind": "renders",
             "revision": render.RENDER_REVISION,
             "params": spec.render,
             "seed": spec.seed,
-            "instances": inst,
+            "instances": _instances(table),
             "foods": table.food_names,
-            "look": look,
+            "look": appearance.appearance_table(tuple(table.food_names)),
         }
     )
     path = None if cache is None else cache / f"renders_{key}.npz"
     if path is not None and verified(path):
         arrays = load_npz(path)
         return arrays["rgbd"], arrays["centre"], key, True
-    rgbd, centre = render.render_instances(
-        jax.random.fold_in(jax.random.key(spec.seed), 0),
-        inst,
-        look,
-        spec.render,
-        spec.render_chunk,
-        progress,
-    )
+    rgbd, centre = _render_view(spec, table, progress)
     if path is not None:
         atomic_save_npz(path, rgbd=rgbd, centre=centre)
         write_checksum(path)
@@ -143,25 +147,14 @@ def render_extra_views(
         return None, True
     key = content_hash({"kind": "views", "renders": render_key, "views": spec.views})
     path = None if cache is None else cache / f"views_{key}.npz"
-    if path is not None and path.exists():
+    if path is not None and verified(path):
         return load_npz(path)["rgbd"], True
-    look = appearance.appearance_table(tuple(table.food_names))
-    inst = _instances(table)
-    extra = [
-        render.render_instances(
-            jax.random.fold_in(jax.random.key(spec.seed), 0),
-            inst,
-            look,
-            spec.render,
-            spec.render_chunk,
-            progress,
-            view=v,
-        )[0]
-        for v in range(1, spec.views)  # a handful of views, one compiled program
-    ]
+    # a handful of views, one compiled program
+    extra = [_render_view(spec, table, progress, v)[0] for v in range(1, spec.views)]
     rgbd = np.stack(extra, axis=1)
     if path is not None:
         atomic_save_npz(path, rgbd=rgbd)
+        write_checksum(path)
     return rgbd, False
 
 
