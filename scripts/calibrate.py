@@ -240,13 +240,17 @@ def main() -> None:
         help="model variant to fit under (configs/sim.py tip_resistance)",
     )  # fmt: skip
     ap.add_argument(
-        "--controller", default="position", choices=("position", "until_touch"),
+        "--controller",
+        default="position",
+        choices=("position", "until_touch"),
         help="controller to fit under (configs/sim.py controller, its defaults)",
-    )  # fmt: skip
+    )
     ap.add_argument(
-        "--force-weight", type=float, default=0.0,
+        "--force-weight",
+        type=float,
+        default=0.0,
         help="weight of the insertion-force target (0: success rates only)",
-    )  # fmt: skip
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--state", default="calib/state.npz")
     ap.add_argument("--out", default="calib/foods_fit.json")

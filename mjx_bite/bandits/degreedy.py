@@ -28,7 +28,6 @@ import jax.numpy as jnp
 
 from mjx_bite.bandits import discount, egreedy, ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
-from mjx_bite.bandits.prior import scaled_prior
 
 
 class DEGreedyState(NamedTuple):
@@ -66,12 +65,9 @@ def make_degreedy(
     width = dim + int(bias)
 
     def init(hp: Hyper, prior: Prior | None = None) -> DEGreedyState:
-        prior = scaled_prior(prior, hp.strength)
-        a_inv, b, gram = ridge.initial_statistics(num_arms, width, hp.reg, prior)
+        first, gram = ridge.start(num_arms, width, hp, prior)
         return DEGreedyState(
-            a_inv=a_inv,
-            b=b,
-            theta=jnp.einsum("kij,kj->ki", a_inv, b),
+            **first,  # a_inv, b, theta
             design=gram,
             count=jnp.zeros((num_arms,), jnp.int32),
             steps=jnp.zeros((), jnp.int32),

@@ -75,7 +75,6 @@ import jax.scipy.linalg as jsl
 
 from mjx_bite.bandits import discount, ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
-from mjx_bite.bandits.prior import scaled_prior
 
 EXACT = jax.lax.Precision.HIGHEST  # small products; never TF32 on the statistics
 UPDATE_FORMS = ("auto", "set", "deferred")
@@ -257,13 +256,10 @@ def make_dlinucb(
     is_deferred = update_form == "deferred"
 
     def init(hp: Hyper, prior: Prior | None = None) -> DLinUCBState:
-        prior = scaled_prior(prior, hp.strength)
-        a_inv, b, _ = ridge.initial_statistics(num_arms, width, hp.reg, prior)
+        first, _ = ridge.start(num_arms, width, hp, prior)
         return DLinUCBState(
-            a_inv=a_inv,
-            cov=a_inv,  # W~ = W at t = 0 (earlier data weigh 1 in both): M = W^-1
-            theta=jnp.einsum("kij,kj->ki", a_inv, b),
-            b=b,
+            **first,  # a_inv, b, theta
+            cov=first["a_inv"],  # W~ = W at t = 0 (both weigh earlier data 1): M = W^-1
             pending=empty(restore_every, width) if is_deferred else None,
             count=jnp.zeros((num_arms,), jnp.int32),
             steps=jnp.zeros((), jnp.int32),

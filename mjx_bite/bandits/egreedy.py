@@ -18,7 +18,7 @@ import jax.numpy as jnp
 
 from mjx_bite.bandits import ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
-from mjx_bite.bandits.prior import scaled_prior, unplayed_override
+from mjx_bite.bandits.prior import unplayed_override
 
 
 class EGreedyState(NamedTuple):
@@ -83,12 +83,9 @@ def make_egreedy(
     width = dim + int(bias)
 
     def init(hp: Hyper, prior: Prior | None = None) -> EGreedyState:
-        prior = scaled_prior(prior, hp.strength)
-        a_inv, b, gram = ridge.initial_statistics(num_arms, width, hp.reg, prior)
+        first, gram = ridge.start(num_arms, width, hp, prior)
         return EGreedyState(
-            a_inv=a_inv,
-            b=b,
-            theta=jnp.einsum("kij,kj->ki", a_inv, b),
+            **first,  # a_inv, b, theta
             gram=gram if refactor else None,
             count=jnp.zeros((num_arms,), jnp.int32),
             theta0=ridge.prior_fit(num_arms, width, prior),

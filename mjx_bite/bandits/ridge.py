@@ -18,7 +18,29 @@ import jax
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 
-from mjx_bite.bandits.base import Prior
+from mjx_bite.bandits.base import Hyper, Prior
+from mjx_bite.bandits.prior import scaled_prior
+
+
+def start(
+    num_arms: int, dim: int, hp: Hyper, prior: Prior | None
+) -> tuple[dict, jax.Array]:
+    """A learner's first statistics, its prior weighed as hp.strength attempts.
+
+    Args:
+      num_arms: K.
+      dim: d' (augmented width).
+      hp: the learner's Hyper (reg, strength).
+      prior: warm-start statistics or None.
+
+    Returns:
+      ({a_inv [K, d', d'], b [K, d'], theta [K, d'] = A^-1 b}, gram [K, d', d']),
+      float32.
+    """
+    a_inv, b, gram = initial_statistics(
+        num_arms, dim, hp.reg, scaled_prior(prior, hp.strength)
+    )
+    return dict(a_inv=a_inv, b=b, theta=jnp.einsum("kij,kj->ki", a_inv, b)), gram
 
 
 def initial_statistics(
