@@ -48,10 +48,10 @@ def get_config() -> config_dict.ConfigDict:
     # learners start from uniformly logged attempts on seen foods (docs/protocol.md)
     # Warm start from uniformly logged attempts on seen foods (its one flag):
     # form "weighted" | "published" | "none"; strength = attempts per arm it weighs
-    # as (inf: as logged, ~200-290 per arm here). 30 is a setting on the frontier
+    # as (inf: as logged, ~200-290 per arm here). 40 is a setting on the frontier
     # that meets the robot's figures (docs/protocol.md); --config.prior.form=published
     # is the original code's warm start.
-    cfg.prior = config_dict.ConfigDict(dict(form="weighted", strength=30.0))
+    cfg.prior = config_dict.ConfigDict(dict(form="weighted", strength=40.0))
     cfg.prior_rows_per_instance = 1
     # "pass": every attempt is a new item (each instance once per pass, a new view
     # each pass); "replacement": instances drawn uniformly, view 0
@@ -62,7 +62,7 @@ def get_config() -> config_dict.ConfigDict:
     cfg.frontier = config_dict.ConfigDict(
         dict(
             forms=("published", "weighted", "none"),
-            strengths=(1.0, 3.0, 10.0, 30.0, 100.0, float("inf")),
+            strengths=(1.0, 3.0, 10.0, 30.0, 40.0, 100.0, float("inf")),
             learners=tuple(
                 config_dict.ConfigDict(dict(algorithm=a, alpha=al, epsilon=e, gamma=g))
                 for a, al, e, g in (

@@ -21,10 +21,10 @@ def get_config() -> config_dict.ConfigDict:
     # one pass over the unseen instances at the CPU default (5 foods x 3 backgrounds
     # x 8 instances; the published study made one pass over 1681 logged rows)
     cfg.base.horizon = 120
-    # the protocol's default warm start (configs/protocol.py): weighted, as 30
+    # the protocol's default warm start (configs/protocol.py): weighted, as 40
     # attempts per arm; --config.base.prior.form=none starts cold
     cfg.base.prior.form = "weighted"
-    cfg.base.prior.strength = 30.0
+    cfg.base.prior.strength = 40.0
     featurizer = load_sibling(__file__, "../configs/featurizer.py")
     sim = featurizer.sim
     del featurizer["sim"]
