@@ -27,15 +27,15 @@ condition number grows like gamma^-t and float32 breaks within a few hundred
 rounds at gamma = 0.95. Here the prior decays with the data inside a block and is
 replenished in one lump at each refresh,
 
-    W <- gamma^j W + reg (1 - gamma^j) I,   W^-1 re-factorised (Cholesky),
+    W <- gamma^j W + reg (1 - gamma^j) I,   W^-1 <- S^-1 W^-1 (`shift_inverse`),
 
 so reg_t = reg gamma^(t - t0) stays in [reg gamma^R, reg] for refresh blocks of
 at most R rounds (`restore_every`, the runner's cap via Bandit.max_refresh_every),
 the weights gamma^-j stay <= gamma^-R, and float32 keeps its accuracy. R = 1 is
 the paper's recursion exactly; gamma = 1 leaves the statistics untouched (the
 learners then equal LinUCB / epsilon-greedy decision for decision). Cost: a round
-as LinUCB's; a refresh K Cholesky factorisations, O(K d'^3), to be amortised over
-the block. degreedy stores W itself (one more [K, d', d'] array) because its
+as LinUCB's; a refresh a few batched [d', d'] products per arm, O(K d'^3), to be
+amortised over the block (see `shift_inverse` for why products, not Cholesky). degreedy stores W itself (one more [K, d', d'] array) because its
 replenishment needs it; dlinucb replenishes from W^-1 and M alone (dlinucb.py).
 
 References:
@@ -48,8 +48,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from mjx_bite.bandits import ridge
-
+EXACT = jax.lax.Precision.HIGHEST  # never TF32 on the statistics
 DEFAULT_RESTORE_EVERY = 64
 
 
@@ -79,6 +78,53 @@ def replenish(design: jax.Array, reg: jax.Array, decay: jax.Array) -> jax.Array:
     return decay * design + (reg * (1.0 - decay)) * eye[None]
 
 
+# the most Newton-Schulz steps (g = gamma^j so small that the bound is vacuous)
+MAX_NEWTON_STEPS = 40
+
+
+def shift_inverse(a_inv: jax.Array, decay: jax.Array, reg: jax.Array) -> jax.Array:
+    """S^-1 for S = g I + reg (1 - g) P, P = W^-1 with W >= reg I: matmuls only.
+
+    S's eigenvalues lie in [g, 1], so its condition number is at most 1/g =
+    gamma^-j <= gamma^-R. The start X0 = 8 (I - reg (1 - g) P) / (2 a^2 - b^2)
+    (a = 1 + g, b = 1 - g) is the linear polynomial in S with the least
+    max |1 - s X0(s)| on [g, 1]: e = b^2 / (2 a^2 - b^2) (Chebyshev, T_2).
+    Newton-Schulz X <- X (2I - S X) squares that error each step, so
+    n = ceil(log2(log(2^-24) / log(e))) steps reach float32 rounding (g = 0.274,
+    gamma = 0.98 over 64 rounds: e = 0.19, n = 4); the iteration corrects its own
+    rounding, leaving an error of order cond(S) * eps. Every iterate is a
+    polynomial in P, so X commutes with P.
+
+    Why not Cholesky: on XLA CPU the batched triangular solves of cho_solve run
+    one small matrix after another (at L = 256, K = 6, d' = 33 one refresh took
+    8 s, a batched [d', d'] product 4 ms); products are fast on CPU and GPU alike.
+
+    Args:
+      a_inv: [..., d', d'] P.
+      decay: [] g in (0, 1].
+      reg: [] the regulariser.
+
+    Returns:
+      [..., d', d'] S^-1 (symmetric up to rounding).
+    """
+    decay = jnp.asarray(decay, jnp.float32)
+    shift = jnp.asarray(reg, jnp.float32) * (1.0 - decay)
+    eye = jnp.eye(a_inv.shape[-1], dtype=jnp.float32)
+    a, b = 1.0 + decay, 1.0 - decay
+    err = (b * b) / (2.0 * a * a - b * b)  # max |1 - s X0(s)| on [g, 1]
+    wanted = jnp.log(jnp.float32(2.0**-24)) / jnp.log(jnp.clip(err, 1e-30, 1 - 1e-7))
+    steps = jnp.ceil(jnp.log2(jnp.maximum(wanted, 1.0)))
+    steps = jnp.clip(steps, 0, MAX_NEWTON_STEPS).astype(jnp.int32)
+    x0 = (8.0 / (2.0 * a * a - b * b)) * (eye - shift * a_inv)
+
+    def newton(_, x):
+        sx = decay * x + shift * jnp.matmul(a_inv, x, precision=EXACT)
+        return jnp.matmul(x, 2.0 * eye - sx, precision=EXACT)
+
+    x = jax.lax.fori_loop(0, steps, newton, x0)
+    return 0.5 * (x + jnp.swapaxes(x, -1, -2))
+
+
 def reanchor(
     a_inv: jax.Array,
     design: jax.Array,
@@ -102,7 +148,8 @@ def reanchor(
     """
     gamma = jnp.asarray(gamma, jnp.float32)
     decay = jnp.power(gamma, steps.astype(jnp.float32))
+    fresh = jnp.matmul(shift_inverse(a_inv, decay, reg), a_inv, precision=EXACT)
+    fresh = 0.5 * (fresh + jnp.swapaxes(fresh, -1, -2))  # S^-1 P = (new W)^-1
     design = replenish(design, reg, decay)
-    fresh = jax.vmap(ridge.invert_spd)(design)
     a_inv = jnp.where(gamma < 1.0, fresh, a_inv)
     return a_inv, design, decay * b, decay

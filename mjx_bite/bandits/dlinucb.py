@@ -45,8 +45,10 @@ because W >= reg I in the frame, so its condition number is at most gamma^-R),
     P_new = S^-1 P,   M_new = g^2 S^-1 M S^-1 + reg (1 - g^2) P_new^2,
     theta_new = P_new B_new,   B_new = g B
 
-(P_new W = S^-1, so P_new W~_new P_new expands to the M_new above). One Cholesky
-factorisation of S per arm, O(K d'^3) per block. Float32 error in P and M does
+(P_new W = S^-1, so P_new W~_new P_new expands to the M_new above). S^-1 by
+Newton-Schulz from a Chebyshev start (discount.shift_inverse: products only,
+as XLA CPU runs batched triangular solves one matrix at a time), O(K d'^3)
+per block. Float32 error in P and M does
 not accumulate: an error in W (or W~) is discounted by gamma per round like the
 data, and theta is re-derived from B at every refresh. At gamma = 1 the refresh
 changes nothing (g = 1, S = I) but re-deriving theta = P B; P then drifts as
@@ -71,7 +73,6 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import jax.scipy.linalg as jsl
 
 from mjx_bite.bandits import discount, ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
@@ -194,25 +195,24 @@ def replenished(
     """(P, M, theta) after W <- g W + reg (1 - g) I, W~ <- g^2 W~ + reg (1 - g^2) I.
 
     Args:
-      a_inv: [d', d'] P = W^-1 of one arm.
-      cov: [d', d'] M of that arm.
-      b: [d'] B of that arm, already rescaled by g (the new frame's B).
+      a_inv: [..., d', d'] P = W^-1 (one arm, or all K at once).
+      cov: [..., d', d'] M of those arms.
+      b: [..., d'] B of those arms, already rescaled by g (the new frame's B).
       decay: [] g = gamma^j in (0, 1].
       reg: [] the regulariser.
 
     Returns:
-      The new P [d', d'], M [d', d'] (both exactly symmetrised) and theta [d'].
+      The new P [..., d', d'], M (both exactly symmetrised) and theta [..., d'].
     """
-    eye = jnp.eye(a_inv.shape[-1], dtype=jnp.float32)
     reg = jnp.asarray(reg, jnp.float32)
-    factor = jsl.cho_factor(decay * eye + (reg * (1.0 - decay)) * a_inv, lower=True)
-    a_new = jsl.cho_solve(factor, a_inv)  # S^-1 P (S and P commute)
-    a_new = 0.5 * (a_new + a_new.T)
-    left = jsl.cho_solve(factor, cov)  # S^-1 M; its transpose is M S^-1
-    two = jsl.cho_solve(factor, left.T)
-    cov_new = (decay * decay) * two + (reg * (1.0 - decay * decay)) * (a_new @ a_new)
-    cov_new = 0.5 * (cov_new + cov_new.T)
-    return a_new, cov_new, a_new @ b
+    inv = discount.shift_inverse(a_inv, decay, reg)  # S^-1, a polynomial in P
+    a_new = jnp.matmul(inv, a_inv, precision=EXACT)  # S^-1 P (S and P commute)
+    a_new = 0.5 * (a_new + jnp.swapaxes(a_new, -1, -2))
+    two = jnp.matmul(jnp.matmul(inv, cov, precision=EXACT), inv, precision=EXACT)
+    fresh = jnp.matmul(a_new, a_new, precision=EXACT)
+    cov_new = (decay * decay) * two + (reg * (1.0 - decay * decay)) * fresh
+    cov_new = 0.5 * (cov_new + jnp.swapaxes(cov_new, -1, -2))
+    return a_new, cov_new, jnp.einsum("...ij,...j->...i", a_new, b)
 
 
 def make_dlinucb(
@@ -352,9 +352,7 @@ def make_dlinucb(
         gamma = jnp.asarray(hp.gamma, jnp.float32)
         decay = jnp.power(gamma, state.steps.astype(jnp.float32))
         b = decay * state.b
-        a_inv, cov, theta = jax.vmap(replenished, in_axes=(0, 0, 0, None, None))(
-            a_now, cov_now, b, decay, hp.reg
-        )
+        a_inv, cov, theta = replenished(a_now, cov_now, b, decay, hp.reg)  # all K
         keep = gamma >= 1.0  # nothing to replenish: P and M as they are
         return DLinUCBState(
             a_inv=jnp.where(keep, a_now, a_inv),
