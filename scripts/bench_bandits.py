@@ -5,6 +5,13 @@ for T rounds, as a sweep does. Compile time is measured apart; timed calls follo
 warm-up call and end with jax.block_until_ready (the median call is reported). The
 NumPy reference (mjx_bite.bandits.reference) runs one learner after another.
 
+Refreshes: the runner refreshes a learner after every block of
+min(refresh_every, max_refresh_every) rounds (64 for the discounted learners),
+and the refresh after the call's last round is unused, so XLA removes it. The
+default T = 256 (CPU and accelerators alike) thus times T / 64 - 1 = 3 live
+refreshes per 256 rounds, 3/4 of the real rate (with T = 64 none would run);
+the table's header says how many ran.
+
     PYTHONPATH=. python scripts/bench_bandits.py --out results/bench
 """
 
@@ -60,7 +67,12 @@ def parse(argv: list[str]) -> argparse.Namespace:
         help="m, distinct contexts of the synthetic bandit (the pooled form's width; "
         "the full-scale sweep's unseen foods have m = 960)",
     )  # fmt: skip
-    p.add_argument("--steps", type=int, default=64 if cpu else 256, help="rounds T")
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=256,
+        help="rounds T (a multiple of 64 above 64, so refreshes run)",
+    )
     p.add_argument(
         "--budget-gb", type=float,
         help="largest compiled peak to run (GB: arguments, outputs and temporaries "
@@ -235,7 +247,10 @@ def main(argv: list[str]) -> None:
         f"- device: {dev.device_kind}; host CPU: {cpu_model()}; jax {jax.__version__}; "
         f"load average at start {os.getloadavg()[0]:.1f}",
         f"- K = {K}, hyper {HYPER}, T = {args.steps} rounds per call, peak budget "
-        f"{args.budget_gb:.3g} GB; `scripts/bench_bandits.py {' '.join(argv)}`",
+        f"{args.budget_gb:.3g} GB; refreshes that run per call: T / block - 1 "
+        f"(block 64 for the discounted learners: {max(args.steps // 64 - 1, 0)}; "
+        "the one after the last round is unused and removed); "
+        f"`scripts/bench_bandits.py {' '.join(argv)}`",
         "- learner-steps/s = L * T / (median seconds per call), compile excluded; "
         "NumPy: float64 reference, one learner after another; GB/s (LinUCB): "
         "(K+1)(d+1)^2 * 4 bytes per learner-step, pooled (2 m^2 + 2 K m) * 4 "

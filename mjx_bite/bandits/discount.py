@@ -35,7 +35,8 @@ the weights gamma^-j stay <= gamma^-R, and float32 keeps its accuracy. R = 1 is
 the paper's recursion exactly; gamma = 1 leaves the statistics untouched (the
 learners then equal LinUCB / epsilon-greedy decision for decision). Cost: a round
 as LinUCB's; a refresh a few batched [d', d'] products per arm, O(K d'^3), to be
-amortised over the block (see `shift_inverse` for why products, not Cholesky). degreedy stores W itself (one more [K, d', d'] array) because its
+amortised over the block (see `shift_inverse` for why products, not Cholesky).
+degreedy stores W itself (one more [K, d', d'] array) because its
 replenishment needs it; dlinucb replenishes from W^-1 and M alone (dlinucb.py).
 
 References:
@@ -109,7 +110,7 @@ def shift_inverse(a_inv: jax.Array, decay: jax.Array, reg: jax.Array) -> jax.Arr
     """
     decay = jnp.asarray(decay, jnp.float32)
     shift = jnp.asarray(reg, jnp.float32) * (1.0 - decay)
-    eye = jnp.eye(a_inv.shape[-1], dtype=jnp.float32)
+    eye = jnp.broadcast_to(jnp.eye(a_inv.shape[-1], dtype=jnp.float32), a_inv.shape)
     a, b = 1.0 + decay, 1.0 - decay
     err = (b * b) / (2.0 * a * a - b * b)  # max |1 - s X0(s)| on [g, 1]
     wanted = jnp.log(jnp.float32(2.0**-24)) / jnp.log(jnp.clip(err, 1e-30, 1 - 1e-7))
