@@ -87,6 +87,11 @@ def main(argv: list[str] | None = None) -> int:
     except (flags.Error, ValueError, KeyError, AttributeError, TypeError) as err:
         message = " ".join(str(err).replace("\\n", " ").replace("\\'", "").split())
         message = message.strip("'\"")
+        if " " not in message:  # a bare field name: an override the config lacks
+            message = (
+                f"the config has no field {message!r} (a mistyped override? the "
+                "config file fixes the fields)"
+            )
         sys.stderr.write(f"mjx-bite {stage}: {message}\n")
         return 2
     finally:
