@@ -145,6 +145,7 @@ class ProtocolSpec(NamedTuple):
     seed: int
     backgrounds: tuple[str, ...]
     prior_form: str  # "weighted" | "published" | "none" (no warm start)
+    prior_strength: float  # attempts per arm the prior weighs as (inf: as logged)
     prior_rows: int
     sampling: str  # "pass" (fresh items) or "replacement"
     memory_budget: int | None
@@ -184,6 +185,7 @@ def protocol_spec(config: Any) -> ProtocolSpec:
         seed=int(config.seed),
         backgrounds=tuple(str(b) for b in config.backgrounds),
         prior_form=prior_form,
+        prior_strength=strength,
         prior_rows=int(config.prior_rows_per_instance),
         sampling=sampling,
         memory_budget=int(float(config.memory_budget_gb) * 1024**3) or None,

@@ -20,7 +20,7 @@ import jax
 import numpy as np
 import pandas as pd
 
-from mjx_bite import frontier, inputs, protocol, specs
+from mjx_bite import bandits, frontier, inputs, protocol, specs
 from mjx_bite.analysis.plots import plot_action_counts, plot_frontier
 from mjx_bite.envs.table import warm_start_prior
 from mjx_bite.io import atomic_save_npz, atomic_write_text, write_provenance
@@ -83,7 +83,8 @@ def run(config, out_dir: pathlib.Path, cache_dir, table=None, contexts=None) -> 
     if prior is not None:
         beliefs = pd.DataFrame(
             protocol.prior_beliefs(
-                prior,
+                # as the learners start: weighed as prior.strength attempts per arm
+                bandits.scaled_prior(prior, s.prior_strength),
                 params,
                 s.reg,
                 table.food,
