@@ -29,6 +29,7 @@ from mjx_bite.envs.table import (
     make_table_env,
     table_params,
 )
+from mjx_bite.learner_rows import StartCache
 from mjx_bite.sweep import Grid, run_grid
 
 PHASES = (("banana_unripe", 27), ("banana_ripe", 27), ("carrot", 5), ("banana_ripe", 5))
@@ -258,6 +259,9 @@ def run_protocol(
         raise ValueError(f"num_seeds must be >= 1, got {num_seeds}")
     env = make_table_env(dim, int(params.success.shape[1]), sampling)
     out = [None] * len(learners)
+    # the algorithms' warm-started inits are often one program (the pooled
+    # LinUCB's and epsilon-greedy's): their K [d', d'] factorisations run once
+    starts = StartCache()
     for name in dict.fromkeys(lr.algorithm for lr in learners):
         idx = [g for g, lr in enumerate(learners) if lr.algorithm == name]
         bandit = bandits.make_for_runner(name, env.num_arms, dim)
@@ -280,6 +284,7 @@ def run_protocol(
             memory_budget=memory_budget,
             progress=False,
             record=True,
+            start_cache=starts,
         )
         actions, losses, regret = metrics.actions, metrics.losses, metrics.regret_trace
         # Instantaneous regret is exactly 0 where the arm ties the best mean loss.

@@ -35,7 +35,14 @@ from mjx_bite.io import (
     verified,
     write_checksum,
 )
-from mjx_bite.learner_rows import distinct_rows, hyper_table
+from mjx_bite.learner_rows import (
+    StartCache,
+    distinct_rows,
+    hyper_table,
+    init_reads,
+    init_table,
+    trace_init,
+)
 from mjx_bite.memory import (  # noqa: F401 - the sweep's sizing, re-exported
     CPU_MAX_CHUNK,
     auto_chunk_size,
@@ -100,6 +107,7 @@ def run_grid(
     record: bool = False,
     share_init: bool = True,
     pool_form: str = "auto",
+    start_cache: StartCache | None = None,
 ) -> Metrics:
     """Runs every learner of the grid; one compiled program for all chunks.
 
@@ -127,6 +135,9 @@ def run_grid(
       pool_form: "auto", "dense" or "pooled" (`choose_form`): the same learner
         in per-arm [d', d'] inverses or in the coordinates of the env's context
         pool; "auto" takes the pooled form where the pool has fewer rows than d'.
+      start_cache: the shared initial states, kept across calls (one per
+        algorithm over the same prior: their inits may be one program); None: a
+        cache of this call's own.
 
     Returns:
       Metrics with a leading [L] axis, as numpy arrays.
@@ -151,6 +162,12 @@ def run_grid(
         record=record,
     )
     table = hyper_table(grid.hyper)
+    cache = start_cache if start_cache is not None else StartCache()
+    program_key, reads = b"", np.ones(table.shape[1], bool)
+    if share_init and prior is not None:  # sets of rows that differ only where
+        traced = trace_init(bandit.init, prior)  # init reads nothing: one state
+        reads = init_reads(traced)
+        program_key = StartCache.program_key(traced, prior, devices)
     params_dev = mesh.replicate(env_params)
     prior_dev = mesh.replicate(prior) if prior is not None else None
     programs: dict[int, _ChunkProgram] = {}
@@ -160,14 +177,10 @@ def run_grid(
     init_states = jax.jit(
         jax.vmap(bandit.init, in_axes=(0, None)), out_shardings=mesh.replicated
     )
-    last_starts: dict[bytes, Any] = {}
 
     def starts_of(distinct: Hyper) -> Any:
-        key = np.asarray(jax.device_get(distinct)).tobytes()  # [F, U] hyper rows
-        if key not in last_starts:
-            last_starts.clear()  # one set at a time: dense states are large
-            last_starts[key] = init_states(distinct, prior_dev)
-        return last_starts[key]
+        rows = init_table(np.asarray(jax.device_get(distinct)).T, reads)  # [U, F]
+        return cache.get(program_key, rows, lambda: init_states(distinct, prior_dev))
 
     def program(size: int) -> _ChunkProgram:
         """The compiled program for chunks of `size` learners (memoised)."""

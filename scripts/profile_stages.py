@@ -125,6 +125,10 @@ def profile_protocol(args) -> str:
     root = pathlib.Path(__file__).resolve().parents[1]
     config = load_config_file(str(root / "configs" / "protocol.py"))
     config.dim, config.num_seeds = int(args.dim), int(args.num_seeds)
+    if args.strength is not None:  # e.g. an older tree whose default differs
+        config.prior.strength = float(args.strength)
+    if "frontier" in config:  # the stage's own learners only, as its profile reports
+        config.frontier.forms = ()
     table, ctx = synthetic_inputs(args.instances, args.seeds, args.dim, 4, 0)
     clock = Clock()
     clock.wrap(command, "warm_start_prior", "warm start")
@@ -200,6 +204,9 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--dim", type=int, default=2048)
     parser.add_argument("--num-seeds", type=int, default=1000)
+    parser.add_argument(
+        "--strength", type=float, default=None, help="protocol prior.strength"
+    )
     args = parser.parse_args()
     from mjx_bite.io import atomic_write_text, enable_compilation_cache
 
