@@ -53,9 +53,11 @@ def trace_init(init: Callable[..., Any], init_arg: Any) -> TracedInit:
     """init(hyper, init_arg) traced from shapes; no arithmetic runs."""
     fields = [jax.ShapeDtypeStruct((), jnp.float32)] * len(Hyper._fields)
     arg = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype), init_arg)
-    closed, out = jax.make_jaxpr(
-        lambda hp, a: init(Hyper(*hp), a), return_shape=True
-    )(fields, arg)
+
+    def traced(hp, a):
+        return init(Hyper(*hp), a)
+
+    closed, out = jax.make_jaxpr(traced, return_shape=True)(fields, arg)
     return TracedInit(closed, out)
 
 

@@ -157,6 +157,7 @@ def _weighted_sums(
 
 
 _BLOCK = 32  # rows of xx per scan: the [K, 32, d'] accumulator stays in cache
+_GROUPS = 8  # row-block groups; group g sums only the columns from its first row
 
 
 @functools.partial(jax.jit, static_argnums=(3,))
@@ -166,7 +167,11 @@ def _sequential_xx(
     """xx_k = sum_n [a_n = k] wx_n x_n^T, term by term in row order (float64).
 
     Blocks of _BLOCK rows of xx are summed one after another, each by a scan over
-    the n rows, so the accumulator stays in cache; there is no reordering.
+    the n rows, so the accumulator stays in cache; there is no reordering. xx is
+    symmetric bit for bit (each term w x_i x_j is exact, so (i, j) and (j, i)
+    add the same numbers in the same order): the blocks of row group g sum
+    only the columns from the group's first row on, and the entries left of
+    them are the mirror of ones summed (about 0.56 of the work at 8 groups).
 
     Args:
       wx: [n, d'] weighted rows; x: [n, d'] rows; a: [n] arms; num_arms: K.
@@ -179,18 +184,27 @@ def _sequential_xx(
     wx = jnp.pad(wx, ((0, 0), (0, blocks * _BLOCK - width)))
     wx = wx.reshape(n, blocks, _BLOCK).transpose(1, 0, 2)  # [blocks, n, B]
 
-    def block(wxb):
+    def block(wxb, xs):
         def step(acc, r):
-            term = wxb[r][:, None] * x[r][None, :]  # [B, d']
+            term = wxb[r][:, None] * xs[r][None, :]  # [B, columns]
             cur = jax.lax.dynamic_index_in_dim(acc, a[r], 0, keepdims=False)
             return jax.lax.dynamic_update_index_in_dim(acc, cur + term, a[r], 0), None
 
-        zero = jnp.zeros((num_arms, _BLOCK, width), x.dtype)
+        zero = jnp.zeros((num_arms, _BLOCK, xs.shape[1]), x.dtype)
         return jax.lax.scan(step, zero, jnp.arange(n))[0]
 
-    out = jax.lax.map(block, wx)  # [blocks, K, B, d']
-    out = out.transpose(1, 0, 2, 3).reshape(num_arms, blocks * _BLOCK, width)
-    return out[:, :width]
+    per = -(-blocks // _GROUPS)
+    upper = jnp.zeros((num_arms, blocks * _BLOCK, width), x.dtype)
+    first = np.zeros(blocks * _BLOCK, np.int64)  # first summed column of each row
+    for lo in range(0, blocks, per):
+        hi, col = min(lo + per, blocks), lo * _BLOCK
+        out = jax.lax.map(lambda wxb, c=col: block(wxb, x[:, c:]), wx[lo:hi])
+        rows = out.transpose(1, 0, 2, 3).reshape(num_arms, (hi - lo) * _BLOCK, -1)
+        upper = upper.at[:, lo * _BLOCK : hi * _BLOCK, col:].set(rows)
+        first[lo * _BLOCK : hi * _BLOCK] = col
+    upper = upper[:, :width]
+    summed = np.arange(width)[None, :] >= first[:width, None]  # [d', d']
+    return jnp.where(summed[None], upper, jnp.swapaxes(upper, 1, 2))
 
 
 def _arm_sums(
