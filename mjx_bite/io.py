@@ -1,7 +1,12 @@
-"""Atomic file writes, provenance records, cache locations and content hashes."""
+"""Atomic file writes, provenance records, cache locations and content hashes.
+
+The reads and writes made through these helpers are timed (`io_seconds`), so a
+stage can report its I/O apart from its compute (commands/paper.py stage.json).
+"""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import io
 import json
@@ -12,7 +17,8 @@ import platform
 import subprocess
 import sys
 import tempfile
-from collections.abc import Mapping
+import time
+from collections.abc import Callable, Mapping
 from importlib import metadata
 from typing import Any
 
@@ -34,7 +40,35 @@ _TRACKED_PACKAGES = (
     "pandas",
 )
 
+# seconds this process spent in the file reads and writes below; a nested timed
+# call (atomic_save_npz -> atomic_write_bytes) counts once, in the outermost
+_IO = dict(seconds=0.0, depth=0)
 
+
+def io_seconds() -> float:
+    """Seconds this process has spent reading and writing files through this module.
+
+    A caller's share of it is the difference across its work (stage.json).
+    """
+    return _IO["seconds"]
+
+
+def _timed(fn: Callable) -> Callable:
+    @functools.wraps(fn)
+    def timed(*args, **kwargs):
+        _IO["depth"] += 1
+        start = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            _IO["depth"] -= 1
+            if _IO["depth"] == 0:
+                _IO["seconds"] += time.perf_counter() - start
+
+    return timed
+
+
+@_timed
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> pathlib.Path:
     """Writes data to a temp file beside `path`, then renames it into place."""
     path = pathlib.Path(path)
@@ -58,6 +92,7 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> pathlib.Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+@_timed
 def atomic_save_npz(path: str | os.PathLike, **arrays: Any) -> pathlib.Path:
     """np.savez_compressed into a temp file, then renamed into place."""
     buf = io.BytesIO()
@@ -65,6 +100,7 @@ def atomic_save_npz(path: str | os.PathLike, **arrays: Any) -> pathlib.Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
+@_timed
 def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Loads every array of an npz file into memory."""
     with np.load(path, allow_pickle=False) as f:
@@ -75,6 +111,7 @@ def _checksum_path(path: pathlib.Path) -> pathlib.Path:
     return path.with_name(path.name + ".sha256")
 
 
+@_timed
 def _file_digest(path: pathlib.Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 

@@ -182,16 +182,19 @@ def profile_study(args) -> str:
     start = time.perf_counter()
     paper.run(config, out, args.cache_dir)
     total = time.perf_counter() - start
-    lines = ["| stage | seconds | share | compile s | work |"]
-    lines.append("|---|---:|---:|---:|---|")
+    lines = ["| stage | seconds | share | compile s | I/O s | work |"]
+    lines.append("|---|---:|---:|---:|---:|---|")
     for name in paper.STAGES:
         info = json.loads((out / name / "stage.json").read_text())
         sec = info.get("seconds") or 0.0
         work = ", ".join(f"{k} {v:,}" for k, v in info.get("work", {}).items())
         comp = info.get("compile_seconds", float("nan"))
+        io_s = info.get("io_seconds", float("nan"))
         share = sec / total
-        lines.append(f"| {name} | {sec:.1f} | {share:.0%} | {comp:.1f} | {work} |")
-    lines.append(f"| **total** | **{total:.1f}** | | | |")
+        lines.append(
+            f"| {name} | {sec:.1f} | {share:.0%} | {comp:.1f} | {io_s:.1f} | {work} |"
+        )
+    lines.append(f"| **total** | **{total:.1f}** | | | | |")
     return "\n".join(lines)
 
 

@@ -110,3 +110,41 @@ def test_report_reads_the_warm_start_beliefs(tmp_path):
     ope.to_csv(tmp_path / "ope" / "ope_bias_variance.csv", index=False)
     assert "and falls to 0.010" in paper.report(tmp_path, stages, {"simulate": 1.0})
     assert "| banana_ripe | TA90 |" in text
+
+
+def test_stage_json_records_compile_io_and_compute_seconds(tmp_path, monkeypatch):
+    """Every stage.json holds seconds, compile, I/O and compute seconds (>= 0)
+    beside its work; stages stand in with a small compile and a file write."""
+    import json
+
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_bite.commands import featurize, protocol, simulate, sweep
+    from mjx_bite.io import atomic_save_npz, load_npz
+
+    def stage(cfg, out_dir, *args, **kwargs):
+        jax.jit(lambda x: x * 2.0 + 1.0)(jnp.arange(3.0)).block_until_ready()
+        atomic_save_npz(out_dir / "x.npz", x=jnp.arange(1000.0))
+        load_npz(out_dir / "x.npz")
+
+    for module in (simulate, featurize, sweep, protocol):
+        monkeypatch.setattr(module, "run", stage)
+    monkeypatch.setattr(paper, "_run_ope", lambda cfg, d, _: stage(cfg, d))
+    monkeypatch.setattr(paper, "report", lambda *args: "")
+    paper.run(_config(), tmp_path, tmp_path / "cache")
+    for name in paper.STAGES:
+        info = json.loads((tmp_path / name / "stage.json").read_text())
+        for key in ("seconds", "compile_seconds", "io_seconds", "compute_seconds"):
+            assert info[key] >= 0.0, (name, key, info)
+        assert info["io_seconds"] > 0.0  # the stand-in wrote and read a file
+        assert info["compile_seconds"] + info["io_seconds"] <= info["seconds"] + 1e-6
+        assert "work" in info
+
+
+def test_stage_profile_splits_the_seconds():
+    prof = paper.stage_profile(10.0, 3.0, 2.0)
+    assert prof == dict(
+        seconds=10.0, compile_seconds=3.0, io_seconds=2.0, compute_seconds=5.0
+    )
+    assert paper.stage_profile(1.0, 0.8, 0.5)["compute_seconds"] == 0.0

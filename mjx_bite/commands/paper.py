@@ -20,7 +20,7 @@ from ml_collections import ConfigDict
 
 from mjx_bite import specs
 from mjx_bite.analysis.report import report
-from mjx_bite.io import atomic_write_text, content_hash, write_provenance
+from mjx_bite.io import atomic_write_text, content_hash, io_seconds, write_provenance
 from mjx_bite.sharding import from_first_process
 
 STAGES = ("simulate", "featurize", "sweep", "protocol", "ope")
@@ -109,23 +109,33 @@ def run(
             continue
         stage_dir = None if out_dir is None else out_dir / name
         print(f"[paper] {name} ...", flush=True)
-        compile_before = _COMPILE_SECONDS[0]
+        compile_before, io_before = _COMPILE_SECONDS[0], io_seconds()
         start = time.perf_counter()
         runners[name](stages[name], stage_dir)
         timings[name] = time.perf_counter() - start
-        compile_seconds = _COMPILE_SECONDS[0] - compile_before
         if stage_dir is not None:
-            profile = {
-                "hash": digests[name],
-                "seconds": timings[name],
-                "compile_seconds": compile_seconds,
-                "compute_seconds": timings[name] - compile_seconds,
-                "work": stage_work(name, stages[name]),
-            }
+            profile = stage_profile(
+                timings[name],
+                _COMPILE_SECONDS[0] - compile_before,
+                io_seconds() - io_before,
+            )
+            profile = dict(hash=digests[name], **profile)
+            profile["work"] = stage_work(name, stages[name])
             atomic_write_text(stage_dir / "stage.json", json.dumps(profile))
     if out_dir is not None:
         atomic_write_text(out_dir / "report.md", report(out_dir, stages, timings))
         print(f"[paper] wrote {out_dir}/report.md")
+
+
+def stage_profile(seconds: float, compile_s: float, io_s: float) -> dict:
+    """stage.json's seconds: the stage's, its XLA compiles', its file reads and
+    writes' (mjx_bite.io) and the rest, its compute (never below 0)."""
+    return dict(
+        seconds=seconds,
+        compile_seconds=compile_s,
+        io_seconds=io_s,
+        compute_seconds=max(0.0, seconds - compile_s - io_s),
+    )
 
 
 def _finished(stage_dir: pathlib.Path, digest: str) -> bool:
