@@ -13,9 +13,10 @@ Two parts (`--part`):
   action, random unit-norm contexts with V views), so it takes no simulation or
   featurizer training, and the stage runs its own code on them unchanged. It
   prints the time split into the warm start (`warm_start_prior`, of which the
-  per-arm sums `prior_from_data`), the learners (`run_protocol`, of which XLA
-  compiles and the wait for results in `sharding.gather`), the beliefs
-  (`prior_beliefs`) and the rest (summaries, plots, writes), and copies
+  per-arm sums `prior_from_data`), the learners (`run_protocol`, of which the
+  warm-started initial states, XLA compiles and the wait for results in
+  `sharding.gather`), the beliefs (`prior_beliefs`), the file reads and writes
+  (mjx_bite.io) and the rest (summaries, plots, writes), and copies
   protocol_summary.csv to OUT for a byte comparison between trees.
 
     PYTHONPATH=. python scripts/profile_stages.py --part protocol --out OUT
@@ -49,15 +50,17 @@ class Clock:
         if any(name in event for name in COMPILE_EVENTS):
             self.seconds["compile"] += duration
 
-    def wrap(self, module, name: str, label: str) -> None:
-        """Times every call of module.name under `label`."""
+    def wrap(self, module, name: str, label: str, block: bool = False) -> None:
+        """Times every call of module.name under `label` (block: until its
+        results are computed, where it returns them before they are)."""
         fn = getattr(module, name)
 
         @functools.wraps(fn)
         def timed(*args, **kwargs):
             start = time.perf_counter()
             try:
-                return fn(*args, **kwargs)
+                out = fn(*args, **kwargs)
+                return jax.block_until_ready(out) if block else out
             finally:
                 self.seconds[label] += time.perf_counter() - start
 
@@ -117,7 +120,7 @@ def synthetic_inputs(instances: int, seeds: int, dim: int, views: int, seed: int
 
 def profile_protocol(args) -> str:
     """Runs the protocol stage on synthetic inputs; returns the report table."""
-    from mjx_bite import protocol, sharding
+    from mjx_bite import io, learner_rows, protocol, sharding
     from mjx_bite.commands import protocol as command
     from mjx_bite.configs_loader import load_config_file
     from mjx_bite.envs import table as table_env
@@ -134,17 +137,21 @@ def profile_protocol(args) -> str:
     clock.wrap(command, "warm_start_prior", "warm start")
     clock.wrap(table_env.bandits, "prior_from_data", "  per-arm sums")
     clock.wrap(protocol, "run_protocol", "learners")
+    if hasattr(learner_rows, "StartCache"):  # older trees: within the gather
+        clock.wrap(learner_rows.StartCache, "get", "  initial states", block=True)
     clock.wrap(sharding.BatchMesh, "gather", "  wait in gather")
     clock.wrap(protocol, "prior_beliefs", "beliefs")
     out = pathlib.Path(args.out)
     stage = out / "protocol"
-    start = time.perf_counter()
+    io_clock = getattr(io, "io_seconds", lambda: float("nan"))  # nan: older trees
+    start, io_before = time.perf_counter(), io_clock()
     command.run(config, stage, args.cache_dir, table=table, contexts=ctx)
     total = time.perf_counter() - start
-    shutil.copyfile(stage / "protocol_summary.csv", out / "protocol_summary.csv")
     s = clock.seconds
-    parts = ["warm start", "  per-arm sums", "learners", "  wait in gather"]
-    parts += ["compile", "beliefs"]
+    s["file I/O"] = io_clock() - io_before
+    shutil.copyfile(stage / "protocol_summary.csv", out / "protocol_summary.csv")
+    parts = ["warm start", "  per-arm sums", "learners", "  initial states"]
+    parts += ["  wait in gather", "compile", "beliefs", "file I/O"]
     rest = total - s["warm start"] - s["learners"] - s["beliefs"]
     seen = int(ctx.seen.sum())
     lines = [
