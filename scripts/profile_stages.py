@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import collections
 import functools
+import inspect
 import json
 import pathlib
 import shutil
@@ -64,8 +65,8 @@ class Clock:
             finally:
                 self.seconds[label] += time.perf_counter() - start
 
-        # a class attribute here is a staticmethod (sharding.BatchMesh.gather)
-        if isinstance(module, type):
+        # a class's staticmethod stays one (sharding.BatchMesh.gather)
+        if isinstance(inspect.getattr_static(module, name), staticmethod):
             timed = staticmethod(timed)
         setattr(module, name, timed)
 
