@@ -202,3 +202,66 @@ def test_warm_started_chunks_equal_learners_run_alone(synthetic, monkeypatch):
         alone = run_one(params, hp, key, prior)
         np.testing.assert_array_equal(swept.action_counts[i], alone.action_counts)
         np.testing.assert_allclose(swept.regret[i], alone.regret, rtol=1e-5, atol=1e-5)
+
+
+def test_init_reads_and_the_start_cache():
+    """A warm start's init reads reg and strength alone; the cache rebuilds only
+    when the program, its argument or the rows where init reads change."""
+    from mjx_bite.learner_rows import StartCache, init_reads, init_table, trace_init
+
+    k, width = 6, 9
+    prior = bandits.Prior(xx=jnp.zeros((k, width, width)), xc=jnp.zeros((k, width)))
+    traced = trace_init(bandits.make("egreedy", k, 8).init, prior)
+    reads = init_reads(traced)
+    assert list(np.asarray(Hyper._fields)[reads]) == ["reg", "strength"]
+    rows = np.asarray([[0.1, 1, 0, 1, 5], [0.5, 1, 0.2, 1, 5]], np.float32)
+    masked = init_table(rows, reads)
+    assert (masked[0] == masked[1]).all() and masked[0, 1] == 1.0
+    cache, builds = StartCache(), []
+    key = StartCache.program_key(traced, prior, jax.devices())
+    for r in (masked, masked, masked[:1], masked[:1]):  # U stays in the key
+        cache.get(key, r, lambda: builds.append(1) or len(builds))
+    assert len(builds) == 2
+    other = bandits.Prior(xx=jnp.ones((k, width, width)), xc=jnp.zeros((k, width)))
+    assert StartCache.program_key(traced, other, jax.devices()) != key
+
+
+def test_grids_over_one_prior_build_their_initial_states_once(synthetic, monkeypatch):
+    """Chunks (and algorithms, through a shared cache) whose rows differ only
+    where init reads nothing (epsilon here) build one set of initial states,
+    with the results of learners that each build their own."""
+    from mjx_bite.learner_rows import StartCache
+
+    env, params = synthetic
+    k, width = 6, 9
+    rng = np.random.default_rng(1)
+    rows = rng.normal(size=(k, 20, width)).astype(np.float32)
+    prior = bandits.Prior(
+        xx=jnp.asarray(np.einsum("kni,knj->kij", rows, rows)),
+        xc=jnp.asarray(rng.uniform(size=(k, width)).astype(np.float32)),
+    )
+    grid = build_grid("egreedy", dict(epsilon=(0.0, 0.1), reg=(2.0,)), num_seeds=6)
+    builds = []
+    get = StartCache.get
+    monkeypatch.setattr(
+        StartCache,
+        "get",
+        lambda self, key, rows, build: get(
+            self, key, rows, lambda: builds.append(1) or build()
+        ),
+    )
+    cache = StartCache()
+    out = {}
+    for name in ("egreedy", "egreedy"):  # a second grid over the same prior
+        out[name] = run_grid(
+            bandits.make(name, 6, 8), env, params, grid, HORIZON,
+            checkpoints=CHECKPOINTS, prior=prior, chunk_size=4, progress=False,
+            start_cache=cache,
+        )  # fmt: skip
+    assert len(builds) == 1  # three chunks of [eps 0 | eps 0.1] rows, two grids
+    unshared = run_grid(
+        bandits.make("egreedy", 6, 8), env, params, grid, HORIZON,
+        checkpoints=CHECKPOINTS, prior=prior, chunk_size=4, progress=False,
+        share_init=False,
+    )  # fmt: skip
+    np.testing.assert_array_equal(out["egreedy"].action_counts, unshared.action_counts)
