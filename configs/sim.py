@@ -43,6 +43,10 @@ def get_config() -> config_dict.ConfigDict:
     """Default simulation settings."""
     cfg = config_dict.ConfigDict()
     cfg.mode = "fork"  # "fork" (welded fork, fast) or "arm" (revolute arm + IK)
+    # MJX implementation that steps the physics: "jax" (default; any device,
+    # the CPU path) or "warp" (NVIDIA Warp, needs pip install -e ".[warp]";
+    # see mjx_bite/sim/backend.py)
+    cfg.backend = "jax"
     cfg.dt = 0.002
     cfg.iterations = 10
     cfg.ls_iterations = 16

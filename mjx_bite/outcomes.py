@@ -251,6 +251,16 @@ def table_instances(
     return randomize.sample_instances(key, table_np, f_idx, b_idx), table_np.names
 
 
+def _keyed_spec(spec: TableSpec):
+    """The spec as the cache key sees it: the physics backend joins the key only
+    when it is not the default, so JAX tables keep the keys they had before the
+    backend was a setting."""
+    scene = spec.scene
+    if getattr(scene, "backend", "jax") == "jax" and hasattr(scene, "_replace"):
+        scene = tuple(v for k, v in zip(scene._fields, scene) if k != "backend")
+    return spec._replace(scene=scene)
+
+
 def build_table(
     spec: TableSpec,
     library: dict,
@@ -287,7 +297,7 @@ def build_table(
     lib = {f: library[f] for f in spec.foods}
     content = {
         "kind": "outcome_table",
-        "spec": spec,
+        "spec": _keyed_spec(spec),
         "foods": lib,
         # every field of SimParams, whatever it holds, with the episode length
         # resolved (None: the controller's), so equal attempts share one key
@@ -331,7 +341,7 @@ def build_table(
 
     def run_group(group):
         rows, shapes = group
-        scn = scene_lib.make_scene(spec.scene._replace(shapes=shapes))
+        scn = scene_lib.make_scene(spec.scene._replace(shapes=shapes), per_call)
         runner = make_runner(skewer.make_attempt(scn, sim_params, food_names=names))
         sub = jax.tree.map(lambda x: np.asarray(x)[rows], instances)
         chunk_dir = None

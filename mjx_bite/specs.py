@@ -85,6 +85,7 @@ def controller(config: Any):
 def sim_spec(config: Any) -> SimSpec:
     """Sim ConfigDict (configs/sim.py) -> SimSpec (TableSpec, library, SimParams)."""
     from mjx_bite import outcomes, sim
+    from mjx_bite.sim import backend as sim_backend
     from mjx_bite.sim import scene as scene_lib
     from mjx_bite.sim import skewer
 
@@ -92,6 +93,7 @@ def sim_spec(config: Any) -> SimSpec:
         raise ValueError(f"mode must be one of {sim.FORK_MODES}, got {config.mode!r}")
     if int(config.chunk_size) < 1:
         raise ValueError("chunk_size must be >= 1")
+    backend = sim_backend.check_backend(str(config.get("backend", "jax")))
     library = sim.make_library(config.library.to_dict())
     spec = outcomes.TableSpec(
         scene=sim.SceneSpec(
@@ -99,6 +101,7 @@ def sim_spec(config: Any) -> SimSpec:
             dt=float(config.dt),
             iterations=int(config.iterations),
             ls_iterations=int(config.ls_iterations),
+            backend=backend,
         ),
         foods=tuple(config.foods),
         backgrounds=tuple(config.backgrounds),

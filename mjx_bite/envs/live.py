@@ -136,9 +136,21 @@ def _table_spec(spec: LiveSpec) -> table_env.TableEnvSpec:
     return table_env.TableEnvSpec(*spec[: len(table_env.TableEnvSpec._fields)])
 
 
+def _check_backend(spec: LiveSpec) -> None:
+    """The live env steps the physics on the JAX backend only: on Warp the
+    contact buffer is sized per call, and its batch (the learners) is not."""
+    backend = "jax" if spec.sim is None else spec.sim.table.scene.backend
+    if backend != "jax":
+        raise ValueError(
+            f"the live env runs on the JAX physics backend only; sim.backend is "
+            f"{backend!r}"
+        )
+
+
 def validate(spec: LiveSpec, dims, num_arms: int, horizon: int) -> None:
     """The table env's checks, then the noise mode (before any simulation)."""
     table_env.validate(_table_spec(spec), dims, num_arms, horizon)
+    _check_backend(spec)
     if spec.noise not in NOISE_MODES:
         raise ValueError(f"env.noise must be one of {NOISE_MODES}, got {spec.noise!r}")
 
@@ -157,6 +169,7 @@ def make(
 
     if spec.noise not in NOISE_MODES:  # before the table is simulated
         raise ValueError(f"env.noise must be one of {NOISE_MODES}, got {spec.noise!r}")
+    _check_backend(spec)
     sim = spec.sim
     _, table, prior = table_env.make(
         _table_spec(spec), dim, num_arms=num_arms, cache_dir=cache_dir, **kwargs

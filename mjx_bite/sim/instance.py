@@ -11,7 +11,7 @@ import math
 
 import jax.numpy as jnp
 
-from mjx_bite.sim import actions, randomize, tines
+from mjx_bite.sim import actions, backend, randomize, tines
 from mjx_bite.sim import scene as scene_lib
 from mjx_bite.sim.randomize import Instances
 
@@ -64,10 +64,17 @@ def instance_model(scn: scene_lib.Scene, bgs: dict, inst: Instances, p: actions.
     solref = jnp.asarray(bgs["solref"])[inst.background]
     solimp = jnp.asarray(bgs["solimp"])[inst.background]
     geom_solref, geom_solimp = m.geom_solref, m.geom_solimp
+    on_warp = scn.spec.backend == "warp"
+    rbound, aabb = m.geom_rbound, m.geom_aabb
     for k, g in enumerate(scn.food_geoms):
         if g < 0:  # a single-class scene: instances of other classes are invalid
             continue
-        geom_size = geom_size.at[g].set(jnp.where(shape == k, sizes[k], tiny))
+        size = jnp.where(shape == k, sizes[k], tiny)
+        geom_size = geom_size.at[g].set(size)
+        if on_warp:  # its broadphase culls by these bounds
+            radius, half_extent = backend.bounds(k, size)
+            rbound = rbound.at[g].set(radius)
+            aabb = aabb.at[g, 1].set(half_extent)
     # the plate has contact priority: its friction and softness are the pair's
     f = scn.floor_geom
     geom_friction = geom_friction.at[f, 0].set(fric)
@@ -101,8 +108,10 @@ def instance_model(scn: scene_lib.Scene, bgs: dict, inst: Instances, p: actions.
     site_pos = m.site_pos
     for sid, v in zip(scn.food_sites, (ex, -ex, ey, -ey)):
         site_pos = site_pos.at[sid].set(tines.ROT_LEVER * v)
+    bounds = {"geom_rbound": rbound, "geom_aabb": aabb} if on_warp else {}
     return m.tree_replace(
         {
+            **bounds,
             "geom_size": geom_size,
             "geom_friction": geom_friction,
             "geom_solref": geom_solref,

@@ -22,13 +22,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import NamedTuple
 
-import jax
 import mujoco
 import numpy as np
 from mujoco import mjx
 
 from mjx_bite.constants import BACKGROUNDS
-from mjx_bite.sim import arm, tines
+from mjx_bite.sim import arm, backend, tines
 
 FORK_MODES = ("fork", "arm")
 FOOD_GEOMS = ("food_ellipsoid", "food_box", "food_capsule")  # index = shape class
@@ -59,6 +58,9 @@ class SceneSpec(NamedTuple):
     # two extra geoms' plate and rim collisions triple the cost of a step) for
     # batches of that class only.
     shapes: tuple[int, ...] = (0, 1, 2)
+    # MJX implementation that steps the physics (backend.py): "jax" (the
+    # default, any device) or "warp" (NVIDIA Warp; CUDA GPU or, slowly, CPU)
+    backend: str = "jax"
 
 
 class Background(NamedTuple):
@@ -103,6 +105,9 @@ class Scene(NamedTuple):
     efc_tendon: int  # first constraint row of the tendon frictions
     # per branch of TENDON_BRANCHES: (tendon slot 0-5, food site, fork site)
     tendon_branches: tuple[tuple[int, int, int], ...] = ()
+    # warp backend only: the unbatched Data every rollout starts from (MJX-Warp
+    # allocates Data from the host model, never from a traced one); None on JAX
+    data0: mjx.Data | None = None
 
 
 def _fork_contents() -> str:
@@ -231,18 +236,23 @@ def build_xml(spec: SceneSpec) -> str:
 </mujoco>"""
 
 
-def make_scene(spec: SceneSpec = SceneSpec()) -> Scene:
-    """Compiles the scene and copies it to MJX.
+def make_scene(spec: SceneSpec = SceneSpec(), max_worlds: int = 256) -> Scene:
+    """Compiles the scene and copies it to MJX on the spec's backend.
 
     Args:
-      spec: fork mode and solver settings.
+      spec: fork mode, solver settings and physics backend.
+      max_worlds: warp backend only: the most rollouts one call steps at once
+        (its contact buffer is shared by all of them).
 
     Returns:
       A Scene with the MuJoCo and MJX models and the body/geom/site/tendon ids.
     """
+    backend.check_backend(spec.backend)
     mj_model = mujoco.MjModel.from_xml_string(build_xml(spec))
-    with jax.numpy_rank_promotion("allow"), jax.numpy_dtype_promotion("standard"):
-        model = mjx.put_model(mj_model)
+    model = backend.put_model(mj_model, spec.backend)
+    data0 = None
+    if spec.backend == "warp":
+        data0 = backend.warp_data(mj_model, max_worlds)
     food_jnt = mj_model.joint("food_free").id
     fork_mode = spec.mode == "fork"
     fork_qadr = (
@@ -273,6 +283,7 @@ def make_scene(spec: SceneSpec = SceneSpec()) -> Scene:
             for k, branches in enumerate(TENDON_BRANCHES)
             for a, b in branches
         ),
+        data0=data0,
     )
 
 

@@ -32,7 +32,7 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from mjx_bite.sim import actions, arm, sensor, tines
+from mjx_bite.sim import actions, arm, backend, sensor, tines
 from mjx_bite.sim import controller as controller_lib
 from mjx_bite.sim import scene as scene_lib
 from mjx_bite.sim.instance import instance_model
@@ -163,18 +163,6 @@ def _mjx(fn, *args):
         return fn(*args)
 
 
-def _batched_like(tree, like: jax.Array):
-    """`tree` unchanged, but batched under vmap wherever `like` is.
-
-    lax.scan's batching rule traces its body again whenever a carry that starts
-    unbatched (a zero, an empty field of make_data) comes out batched; for the
-    physics step that is a second trace of all of MJX. Starting every leaf
-    batched makes one trace enough: 30% less time to trace a rollout program.
-    """
-    same = like == like  # False only for NaN, where the select returns x too
-    return jax.tree.map(lambda x: jnp.where(same, x, x), tree)
-
-
 def make_attempt(
     scn: scene_lib.Scene,
     params: SimParams,
@@ -215,6 +203,8 @@ def make_attempt(
     fq, fv = scn.food_qadr, scn.food_dadr
     row = scn.efc_tendon
     along_path = check_tip_resistance(params.tip_resistance) == "path"
+    on_warp = scn.spec.backend == "warp"
+    statics = (scn.floor_geom, scn.wall_geom)
 
     def attempt(key: jax.Array, inst: Instances, action: jax.Array) -> Outcome:
         noise = actions.sample_noise(key, params.noise)
@@ -226,7 +216,10 @@ def make_attempt(
             p = p._replace(start=path.start)
             force_limit = limits[jnp.minimum(inst.food, limits.shape[0] - 1)]
         m = instance_model(scn, params.backgrounds, inst, p)
-        d = _mjx(mjx.make_data, m)
+        if on_warp:  # see backend.py for what MJX-Warp needs done differently
+            d = backend.place_static_geoms(m, scn.data0, statics)
+        else:
+            d = _mjx(mjx.make_data, m)
         yaw_q = jnp.stack(
             [
                 jnp.cos(inst.yaw / 2),
@@ -263,7 +256,10 @@ def make_attempt(
             d = c.data
             lengths, tip_in = _embedded(scn, inst, d)
             vel = d.ten_velocity[ten]
-            force = d.efc_force[row : row + 6]
+            if on_warp:
+                force = backend.tendon_friction_forces(d, ten)
+            else:  # MJX-JAX: fixed rows, in tendon order
+                force = d.efc_force[row : row + 6]
             # 0 at rest (no cutting resistance while merely holding), 1 once the
             # tines advance faster than 2 * ADVANCE_SPEED
             advancing = jnp.clip(-vel[0] / ADVANCE_SPEED - 1.0, 0.0, 1.0)
@@ -351,7 +347,8 @@ def make_attempt(
         carry = _Carry(
             d, q0, zero, zero, zero, zero, no, no, zero, state0, p.start, zero, zero
         )
-        carry = _batched_like(carry, p.insert_time)  # batched over every vmapped input
+        # batched over every vmapped input
+        carry = backend.batched_like(carry, p.insert_time, on_warp)
         carry, (haptic, poses) = jax.lax.scan(sample, carry, None, length=NUM_HAPTIC)
         d = carry.data
         rise = d.qpos[fq + 2] - z0
