@@ -22,6 +22,8 @@ import pathlib
 import sys
 import time
 
+import numpy as np
+
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from mjx_bite.io import atomic_write_text, enable_compilation_cache  # noqa: E402
 
@@ -63,6 +65,12 @@ def build(cfg, backend: str, cache_dir):
     return table, time.perf_counter() - t0, hit, sim.table
 
 
+def _abs_diff(a, b, mask, scale: float = 1.0) -> tuple[float, float]:
+    """(median, max) of |a - b| * scale over the cells of mask."""
+    d = np.abs(a - b)[mask] * scale
+    return (float(np.median(d)), float(d.max())) if d.size else (0.0, 0.0)
+
+
 def compare(jax_t, warp_t, spec) -> tuple[list[str], dict]:
     """Markdown rows per (food, background) and the totals."""
     both = jax_t.valid & warp_t.valid  # [N, 6, S]
@@ -93,6 +101,9 @@ def compare(jax_t, warp_t, spec) -> tuple[list[str], dict]:
         nan_jax=int((~jax_t.valid).sum()),
         nan_warp=int((~warp_t.valid).sum()),
         per_action=per_action,
+        # paired differences of the continuous outcomes (median, max over pairs)
+        depth_mm=_abs_diff(jax_t.embedded_depth, warp_t.embedded_depth, both, 1e3),
+        force_n=_abs_diff(jax_t.peak_axial_force, warp_t.peak_axial_force, both),
     )
     return rows, totals
 
@@ -133,6 +144,9 @@ def main() -> int:
         f"flips: {tot['flips']} of {tot['cells']} valid pairs = {tot['rate']:.2%} "
         f"(target <= {args.target:.0%}: {verdict})",
         f"NaN rollouts: JAX {tot['nan_jax']}, Warp {tot['nan_warp']}",
+        "|JAX - Warp| over valid pairs (median, max): embedded depth "
+        f"{tot['depth_mm'][0]:.3f}, {tot['depth_mm'][1]:.3f} mm; peak axial force "
+        f"{tot['force_n'][0]:.3f}, {tot['force_n'][1]:.3f} N",
         f"wall time incl. compile: JAX {jax_s:.1f} s{cached(jax_hit)}, "
         f"Warp {warp_s:.1f} s{cached(warp_hit)}",
     ]
