@@ -13,6 +13,7 @@ Controllers at one episode length, and the judging wait's effect:
           --controllers position,until_touch --episode-time 1.93 --wait-study 4
 GPU:  PYTHONPATH=. python scripts/bench_sim.py --modes fork,arm \
           --batch 8192,32768 --repeats 2 --out bench_h100.md
+      (add --backend warp for MJX's Warp implementation; see README)
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from configs import foods as foods_config  # noqa: E402
 from mjx_bite import outcomes, sim  # noqa: E402
 from mjx_bite.io import atomic_write_text, content_hash  # noqa: E402
 from mjx_bite.sharding import BatchMesh  # noqa: E402
+from mjx_bite.sim import backend as sim_backend  # noqa: E402
 from mjx_bite.sim import scene as scene_lib  # noqa: E402
 from mjx_bite.sim import skewer  # noqa: E402
 from mjx_bite.sim.actions import ACTION_NAMES  # noqa: E402
@@ -74,6 +76,7 @@ def bench_one(
     shape: int = -1,
     controller: str = "position",
     episode_time: float | None = None,
+    backend: str = "jax",
 ) -> dict:
     """Times one (mode, batch) configuration (shape >= 0: single-class scene)."""
     library = sim.make_library(foods_config.FOODS)
@@ -83,8 +86,10 @@ def bench_one(
         }
     table = sim.food_table(library)
     shapes = (0, 1, 2) if shape < 0 else (shape,)
-    spec = sim.SceneSpec(mode=mode, iterations=iterations, shapes=shapes)
-    scn = sim.make_scene(spec)
+    spec = sim.SceneSpec(
+        mode=mode, iterations=iterations, shapes=shapes, backend=backend
+    )
+    scn = sim.make_scene(spec, max_worlds=batch)
     params = sim_params(controller, episode_time)
     attempt = skewer.make_attempt(scn, params, food_names=table.names)
     runner = outcomes.make_runner(attempt)
@@ -295,8 +300,16 @@ def main() -> None:
         "--wait-study", type=float, default=0.0,
         help="also measure how much of a judging wait this long changes outcomes",
     )  # fmt: skip
+    ap.add_argument(
+        "--backend", default="jax", choices=sim_backend.BACKENDS,
+        help="physics backend of the timed rollouts (warp: pip install -e .[warp])",
+    )  # fmt: skip
     ap.add_argument("--out", default="bench_sim.md")
     args = ap.parse_args()
+    try:  # before any compile
+        sim_backend.check_backend(args.backend)
+    except ValueError as err:
+        ap.error(str(err))
     batches = [int(b) for b in args.batch.split(",")]
     cap = outcomes.device_chunk_size(max(batches), BatchMesh(jax.devices()[:1]))
     if max(batches) > cap:  # before any compile: it would hang, not fail
@@ -306,7 +319,8 @@ def main() -> None:
         )
     device = jax.devices()[0].device_kind
     lines = [
-        f"# bench_sim on {device} ({jax.device_count()} device(s))",
+        f"# bench_sim on {device} ({jax.device_count()} device(s)), "
+        f"{args.backend} physics backend",
         "",
         "| controller | mode | batch | iters | steps | compile s | run s | "
         "rollouts/s | steps/s | NaN |",
@@ -320,7 +334,7 @@ def main() -> None:
                 shape = -1 if sh == "mixed" else int(sh)
                 r = bench_one(
                     mode, batch, args.repeats, args.iterations, args.seed, shape,
-                    ctrl, args.episode_time,
+                    ctrl, args.episode_time, args.backend,
                 )  # fmt: skip
                 lines.append(
                     f"| {r['controller']} | {r['mode']} | {r['batch']} | "
