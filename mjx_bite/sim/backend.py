@@ -69,7 +69,16 @@ def put_model(mj_model: mujoco.MjModel, backend: str) -> mjx.Model:
     with jax.numpy_rank_promotion("allow"), jax.numpy_dtype_promotion("standard"):
         if backend == "jax":
             return mjx.put_model(mj_model)
-        return mjx.put_model(mj_model, impl=check_backend(backend))
+        model = mjx.put_model(mj_model, impl=check_backend(backend))
+    # Warp prints a line whenever a step uses all its solver or line-search
+    # iterations (the configured budgets), which MJX-JAX does silently at the
+    # same limits; contact and constraint buffer overflows stay reported
+    from mujoco.mjx.third_party.mujoco_warp import OverflowType
+
+    opt = model.opt._impl
+    budgets = int(OverflowType.ITERATIONS) | int(OverflowType.LS_ITERATIONS)
+    quiet = opt.replace(warn_overflow=int(opt.warn_overflow) & ~budgets)
+    return model.replace(opt=model.opt.replace(_impl=quiet))
 
 
 def warp_data(mj_model: mujoco.MjModel, max_worlds: int) -> mjx.Data:
