@@ -256,9 +256,11 @@ def _keyed_spec(spec: TableSpec):
     when it is not the default, so JAX tables keep the keys they had before the
     backend was a setting."""
     scene = spec.scene
-    if getattr(scene, "backend", "jax") == "jax" and hasattr(scene, "_replace"):
-        scene = tuple(v for k, v in zip(scene._fields, scene) if k != "backend")
-    return spec._replace(scene=scene)
+    if scene.backend != "jax":
+        return spec
+    return spec._replace(
+        scene=tuple(v for k, v in scene._asdict().items() if k != "backend")
+    )
 
 
 def build_table(

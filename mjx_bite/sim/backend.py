@@ -1,17 +1,21 @@
 """Physics backends: MJX's JAX implementation (the default) or NVIDIA Warp.
 
-MJX 3.17 runs the same ``mjx.step`` on either implementation; which one is
-chosen by ``mjx.put_model(..., impl=...)``. Everything a rollout reads from
-the physics is the same on both except the constraint rows: MJX-JAX lays them
-out at compile time (equality, then friction rows in tendon order), while
-MJX-Warp appends them per step with atomic counters (row order within a type
-is not fixed on a GPU, and a world's live row count is ``nefc``). The tendon
-friction forces are therefore read by row position on JAX (as always) and by
-(row type, tendon id) on Warp.
+MJX 3.17 runs the same ``mjx.step`` on either implementation, chosen by
+``mjx.put_model(..., impl=...)``. Four things differ for this model, and the
+helpers here handle them (docs/warp_backend.md has how each was found):
 
-Warp also needs its Data allocated from the host model (``mjx.make_data``
-rejects a traced model for Warp), with contact buffers sized for all worlds of
-a vmapped call together (``naconmax``).
+- Warp computes the world poses of world-body geoms once, in ``make_data``,
+  and never again, so the per-rollout rim plane is placed in the Data
+  (``place_static_geoms``);
+- its broadphase culls by ``geom_rbound``/``geom_aabb``, so the resized food
+  geoms get them too (``bounds``; MJX-JAX tests every pair);
+- its constraint rows are appended per step (atomic counters: on a GPU the
+  order within a type is not fixed, and rows past a world's ``nefc`` are
+  stale), so the tendon friction forces are read by (row type, tendon id)
+  (``tendon_friction_forces``), not by row position as on JAX;
+- its Data is made from the host model (``make_data`` rejects a traced one),
+  with one contact buffer for all worlds of a vmapped call (``warp_data``),
+  whose implementation fields never gain a batch axis (``batched_like``).
 
 The warp backend needs the optional extra (``pip install -e ".[warp]"``):
 ``warp-lang`` and ``mujoco-warp`` 3.17.0. MJX imports its own copy of the
