@@ -78,8 +78,9 @@ def execute_sweep(
         )
         for name in spec.algorithms:
             bandit = bandits.make_for_runner(
-                name, num_arms, dim, **specs.factory_options(name, spec.options)
-            )
+                name, num_arms, dim, gammas=specs.gammas_of(spec),
+                **specs.factory_options(name, spec.options),
+            )  # fmt: skip
             grid = build_grid(name, spec.axes, spec.num_seeds, spec.hyper)
             metrics = run_at_dim(bandit, grid=grid)
             df, m, c = summarize_points(

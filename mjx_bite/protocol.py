@@ -260,7 +260,8 @@ def run_protocol(
     out = [None] * len(learners)
     for name in dict.fromkeys(lr.algorithm for lr in learners):
         idx = [g for g, lr in enumerate(learners) if lr.algorithm == name]
-        bandit = bandits.make_for_runner(name, env.num_arms, dim)
+        gammas = [learners[g].gamma for g in idx]
+        bandit = bandits.make_for_runner(name, env.num_arms, dim, gammas=gammas)
         rows = [(learners[g].alpha, reg, learners[g].epsilon, learners[g].gamma,
                  learners[g].strength) for g in idx]  # fmt: skip
         settings = np.asarray(rows, np.float32)  # [G_a, 5] in Hyper's field order

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_bite import round_blocks
 from mjx_bite.bandits.base import Bandit, Hyper, Prior
 
 
@@ -135,7 +136,9 @@ def make_run(
     food streams come from the env keys alone, so every hyperparameter value sees the
     same rounds for the same seed (common random numbers). Rounds run as a scan
     over blocks of `refresh_every` rounds, with the learner's `refresh` between
-    blocks (no lax.cond, which vmap would turn into doing both branches).
+    blocks and its `restore`, if any, every `restore_every` rounds instead
+    (mjx_bite/round_blocks.py: static scans, no lax.cond, which vmap would turn
+    into doing both branches).
 
     Args:
       bandit: the learner.
@@ -166,9 +169,7 @@ def make_run(
     if min(checkpoints) < 1 or max(checkpoints) > horizon:
         raise ValueError(f"checkpoints must lie in [1, {horizon}], got {checkpoints}")
     # a learner with a bounded buffer (LinUCB's deferred updates) caps the block
-    block = min(int(refresh_every), bandit.max_refresh_every or horizon)
-    block = max(1, min(block, horizon))
-    num_blocks, remainder = divmod(horizon, block)
+    block, per_restore = round_blocks.blocks_of(bandit, horizon, refresh_every)
     last = max(1, -(-horizon // 10))
 
     def run(
@@ -205,18 +206,16 @@ def make_run(
             )
             return carry._replace(agent=agent), step
 
-        def one_block(carry: _Carry, ts: jax.Array):
-            carry, steps = jax.lax.scan(one_round, carry, ts)
-            return carry._replace(agent=bandit.refresh(carry.agent, hp)), steps
+        def refreshed(carry: _Carry) -> _Carry:
+            return carry._replace(agent=bandit.refresh(carry.agent, hp))
+
+        def restored(carry: _Carry) -> _Carry:
+            return carry._replace(agent=bandit.restore(carry.agent, hp))
 
         ts = jnp.arange(horizon, dtype=jnp.int32)
-        carry, steps = jax.lax.scan(
-            one_block, carry, ts[: num_blocks * block].reshape(num_blocks, block)
+        carry, steps = round_blocks.scan_rounds(
+            one_round, carry, ts, horizon, block, per_restore, refreshed, restored
         )
-        steps = jax.tree.map(lambda s: s.reshape((num_blocks * block,)), steps)
-        if remainder:
-            carry, tail = jax.lax.scan(one_round, carry, ts[num_blocks * block :])
-            steps = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), steps, tail)
         return summarize(steps, checkpoints, bandit.num_arms, last, record)
 
     return run

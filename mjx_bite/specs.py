@@ -342,6 +342,7 @@ def sweep_spec(cfg: Any) -> SweepSpec:
                 name,
                 int(cfg.base.num_arms),
                 d,
+                gammas=_gammas(_hyper_axes(cfg), hyper),
                 **_factory_options(name, cfg.base.options),
             )
     axes = _hyper_axes(cfg)
@@ -366,6 +367,15 @@ def sweep_spec(cfg: Any) -> SweepSpec:
         num_checkpoints=int(cfg.num_checkpoints),
         plot_top=int(cfg.plot_top),
     )
+
+
+def _gammas(axes: dict, hyper: Any) -> tuple[float, ...]:
+    return tuple(float(g) for g in axes.get("gamma", (hyper.gamma,)))
+
+
+def gammas_of(spec: SweepSpec) -> tuple[float, ...]:
+    """The discounts a sweep's learners share a program with (axis or base)."""
+    return _gammas(spec.axes, spec.hyper)
 
 
 def _hyper_axes(cfg: Any) -> dict[str, tuple]:

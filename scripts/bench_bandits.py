@@ -5,12 +5,12 @@ for T rounds, as a sweep does. Compile time is measured apart; timed calls follo
 warm-up call and end with jax.block_until_ready (the median call is reported). The
 NumPy reference (mjx_bite.bandits.reference) runs one learner after another.
 
-Refreshes: the runner refreshes a learner after every block of
-min(refresh_every, max_refresh_every) rounds (64 for the discounted learners),
-and the refresh after the call's last round is unused, so XLA removes it. The
-default T = 256 (CPU and accelerators alike) thus times T / 64 - 1 = 3 live
-refreshes per 256 rounds, 3/4 of the real rate (with T = 64 none would run);
-the table's header says how many ran.
+Refreshes and restores run as the runner schedules them (mjx_bite/round_blocks.py):
+a refresh after every block of min(refresh_every, max_refresh_every) rounds (64
+for the deferred forms) and, for the discounted learners, a restore instead every
+restore_every rounds (bandits.discount.restore_every_for(gamma): 256 at the
+table's gamma = 0.98). Every block end inside the call's scan runs, so T = 512
+(the default, a multiple of 256) times them at their real rate.
 
     PYTHONPATH=. python scripts/bench_bandits.py --out results/bench
 """
@@ -70,8 +70,8 @@ def parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument(
         "--steps",
         type=int,
-        default=256,
-        help="rounds T (a multiple of 64 above 64, so refreshes run)",
+        default=512,
+        help="rounds T (a multiple of 256, so restores run at their real rate)",
     )
     p.add_argument(
         "--budget-gb", type=float,
@@ -140,7 +140,7 @@ def make_learner(name: str, dim: int, pool: int) -> bandits.Bandit:
     linucb:FORM names a write-back, or NAME:pooled its pool-coordinate form."""
     base, _, form = name.partition(":")
     options = {"update_form": form} if form and form != "pooled" else {}
-    learner = bandits.make_for_runner(base, K, dim, **options)
+    learner = bandits.make_for_runner(base, K, dim, gammas=(HYPER["gamma"],), **options)
     if form == "pooled":
         learner = pooled.pooled_form_of(learner, pool, even_if_wider=True)
     return learner
@@ -247,9 +247,9 @@ def main(argv: list[str]) -> None:
         f"- device: {dev.device_kind}; host CPU: {cpu_model()}; jax {jax.__version__}; "
         f"load average at start {os.getloadavg()[0]:.1f}",
         f"- K = {K}, hyper {HYPER}, T = {args.steps} rounds per call, peak budget "
-        f"{args.budget_gb:.3g} GB; refreshes that run per call: T / block - 1 "
-        f"(block 64 for the discounted learners: {max(args.steps // 64 - 1, 0)}; "
-        "the one after the last round is unused and removed); "
+        f"{args.budget_gb:.3g} GB; the runner's refreshes (every 64 rounds in the "
+        "deferred forms) and the discounted learners' restores (every "
+        f"{bandits.discount.restore_every_for(HYPER['gamma'])} rounds) all run; "
         f"`scripts/bench_bandits.py {' '.join(argv)}`",
         "- learner-steps/s = L * T / (median seconds per call), compile excluded; "
         "NumPy: float64 reference, one learner after another; GB/s (LinUCB): "

@@ -36,7 +36,11 @@ def _hyper(num):
         alpha=jnp.linspace(0.0, 1.0, num, dtype=jnp.float32),
         reg=jnp.linspace(0.5, 2.0, num, dtype=jnp.float32),
         epsilon=jnp.linspace(0.0, 0.5, num, dtype=jnp.float32),
-        gamma=jnp.linspace(0.9, 1.0, num, dtype=jnp.float32),
+        # gamma >= 0.95: at 0.9 a 64-round restore block lets the regulariser fall
+        # to 1e-3 of reg (restore_every_for's floor), where a restore's float32
+        # result is as accurate but differs in the last bits between the vmapped
+        # and the single program's fusions, and the decisions then part
+        gamma=jnp.linspace(0.95, 1.0, num, dtype=jnp.float32),
         strength=jnp.full((num,), jnp.inf, jnp.float32),
     )
 

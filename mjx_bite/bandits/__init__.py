@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from mjx_bite.bandits import discount
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment, broadcast_hyper
 from mjx_bite.bandits.degreedy import DEGreedyState, make_degreedy
 from mjx_bite.bandits.dlinucb import DLinUCBState, make_dlinucb
@@ -55,7 +56,13 @@ def make(name: str, num_arms: int = 6, dim: int = 128, **options) -> Bandit:
     return ALGORITHMS[name][0](int(num_arms), int(dim), **options)
 
 
-def make_for_runner(name: str, num_arms: int = 6, dim: int = 128, **options) -> Bandit:
+def make_for_runner(
+    name: str,
+    num_arms: int = 6,
+    dim: int = 128,
+    gammas: Sequence[float] | None = None,
+    **options,
+) -> Bandit:
     """``make`` for learners that `run.make_run` steps (sweeps, replay, protocol).
 
     The runner refreshes as often as the learner needs (`Bandit.max_refresh_every`),
@@ -64,10 +71,22 @@ def make_for_runner(name: str, num_arms: int = 6, dim: int = 128, **options) -> 
     one. degreedy has no such option and runs its plain form. Code that calls
     `update` in its own loop should use ``make``, whose learners need no refresh
     for correctness.
+
+    gammas: the discounts of the learners that will share this program. With
+    them, the discounted learners restore every `discount.restore_every_for(
+    min(gammas))` rounds unless ``options`` set restore_every (which is then
+    checked against them); without them, every DEFAULT_RESTORE_EVERY rounds.
     """
     factory = ALGORITHMS[name][0] if name in ALGORITHMS else None
-    if factory is not None and "update_form" in inspect.signature(factory).parameters:
+    takes = inspect.signature(factory).parameters if factory is not None else {}
+    if "update_form" in takes:
         options.setdefault("update_form", "auto")
+    if "restore_every" in takes and gammas is not None and len(gammas):
+        gamma_min = float(min(gammas))
+        if "restore_every" in options:
+            discount.check_floor(gamma_min, int(options["restore_every"]))
+        else:
+            options["restore_every"] = discount.restore_every_for(gamma_min)
     return make(name, num_arms, dim, **options)
 
 

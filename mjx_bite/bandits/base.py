@@ -56,15 +56,19 @@ class Bandit(NamedTuple):
       select: (key, state, x [d], hyper) -> (action [] int32, prob [] float32), where
         prob is the probability with which the learner picked that action.
       update: (state, x [d], action [], loss [], prob [], hyper) -> state.
-      refresh: (state, hyper) -> state. Re-derives numerically drifting quantities;
-        the runner calls it every `refresh_every` rounds. It never changes the
-        learner's statistics, only how accurately they are represented, except
-        in the discounted learners (dlinucb, degreedy), whose refresh is also
-        where the discounted regulariser is replenished (bandits/discount.py).
+      refresh: (state, hyper) -> state. Re-derives numerically drifting quantities
+        and empties buffers; the runner calls it every `refresh_every` rounds. It
+        never changes the learner's statistics, only how accurately they are
+        represented.
       theta: (state) -> [K, d'] current ridge estimates (for inspection and tests).
       max_refresh_every: None, or the most rounds the learner may go between
         refreshes (a buffer that `refresh` empties); the runner's refresh
         interval is capped at it.
+      restore: None, or (state, hyper) -> state: a refresh that also restores
+        what a learner lets decay between restores (the discounted learners'
+        regulariser, bandits/discount.py); the runner calls it instead of
+        `refresh` every `restore_every` rounds (mjx_bite/round_blocks.py).
+      restore_every: the rounds between restores (with `restore`).
       options: the factory's static options as sorted (name, value) pairs; part
         of every cache key that holds the learner's results.
       takes_index: the learner reads the row of the context in the env's
@@ -83,6 +87,8 @@ class Bandit(NamedTuple):
     max_refresh_every: int | None = None
     options: tuple[tuple[str, Any], ...] = ()
     takes_index: bool = False
+    restore: Callable[..., Any] | None = None
+    restore_every: int | None = None
 
 
 def broadcast_hyper(hp: Hyper, num: int) -> Hyper:

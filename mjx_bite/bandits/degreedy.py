@@ -6,7 +6,8 @@ update of the played arm per round, the regulariser replenished at refresh), and
 updates are importance weighted by 1/p as in `egreedy`. theta = W^-1 B is kept
 incrementally (it does not change for the arms not played: the discount scales W
 and B alike), so `select` reads theta [K, d'] only; a refresh re-derives it after
-replenishing the regulariser (K Cholesky factorisations, O(K d'^3) per block).
+replenishing the regulariser (`discount.shifted_inverse`, about one [d', d']
+product per arm and block).
 At gamma = 1 the learner makes egreedy's decisions exactly.
 
 No pooled form (the replenishment shifts V by a multiple of I, which the
@@ -36,7 +37,6 @@ class DEGreedyState(NamedTuple):
     a_inv: jax.Array  # [K, d', d'] float32 W^-1 (V = gamma^j W)
     b: jax.Array  # [K, d'] float32 B (b = gamma^j B)
     theta: jax.Array  # [K, d'] float32 W^-1 B, kept incrementally
-    design: jax.Array  # [K, d', d'] float32 W, for the replenishment at refresh
     count: jax.Array  # [K] int32 pulls per arm
     steps: jax.Array  # [] int32 rounds j since the frame's anchor
 
@@ -56,7 +56,7 @@ def make_degreedy(
       dim: raw context width d.
       bias: prepend a constant-1 feature.
       importance_weighted: weight updates by 1/p (True) or 1 (False).
-      restore_every: R, the most rounds between refreshes (the runner's cap).
+      restore_every: R, the rounds between restores (`Bandit.restore`).
 
     Returns:
       A Bandit.
@@ -65,10 +65,9 @@ def make_degreedy(
     width = dim + int(bias)
 
     def init(hp: Hyper, prior: Prior | None = None) -> DEGreedyState:
-        first, gram = ridge.start(num_arms, width, hp, prior)
+        first, _ = ridge.start(num_arms, width, hp, prior)
         return DEGreedyState(
             **first,  # a_inv, b, theta
-            design=gram,
             count=jnp.zeros((num_arms,), jnp.int32),
             steps=jnp.zeros((), jnp.int32),
         )
@@ -99,19 +98,22 @@ def make_degreedy(
             a_inv=ridge.downdate_arm(state.a_inv, action, u, x, weight),
             b=state.b.at[action].add(weight * loss * x),
             theta=state.theta.at[action].set(theta_arm + gain * u),
-            design=state.design.at[action].add(weight * jnp.outer(x, x)),
             count=state.count.at[action].add(1),
             steps=steps,
         )
 
     def refresh(state: DEGreedyState, hp: Hyper) -> DEGreedyState:
-        a_inv, design, b, _ = discount.reanchor(
-            state.a_inv, state.design, state.b, hp.gamma, hp.reg, state.steps
+        """Re-derives theta = W^-1 B (the frame stays)."""
+        del hp
+        return state._replace(theta=jnp.einsum("kij,kj->ki", state.a_inv, state.b))
+
+    def restore(state: DEGreedyState, hp: Hyper) -> DEGreedyState:
+        """The frame moved to now and the regulariser replenished; theta again."""
+        a_inv, b, _ = discount.reanchor(
+            state.a_inv, state.b, hp.gamma, hp.reg, state.steps
         )
         theta = jnp.einsum("kij,kj->ki", a_inv, b)
-        return DEGreedyState(
-            a_inv, b, theta, design, state.count, jnp.zeros_like(state.steps)
-        )
+        return DEGreedyState(a_inv, b, theta, state.count, jnp.zeros_like(state.steps))
 
     def theta(state: DEGreedyState) -> jax.Array:
         return state.theta
@@ -121,5 +123,6 @@ def make_degreedy(
     )
     return Bandit(
         "degreedy", num_arms, dim, init, select, update, refresh, theta,
-        max_refresh_every=restore_every, options=tuple(sorted(options.items())),
+        options=tuple(sorted(options.items())),
+        restore=restore, restore_every=restore_every,
     )  # fmt: skip

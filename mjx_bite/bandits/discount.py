@@ -27,17 +27,17 @@ condition number grows like gamma^-t and float32 breaks within a few hundred
 rounds at gamma = 0.95. Here the prior decays with the data inside a block and is
 replenished in one lump at each refresh,
 
-    W <- gamma^j W + reg (1 - gamma^j) I,   W^-1 <- S^-1 W^-1 (`shift_inverse`),
+    W <- gamma^j W + reg (1 - gamma^j) I   (W^-1 by `shifted_inverse`),
 
 so reg_t = reg gamma^(t - t0) stays in [reg gamma^R, reg] for refresh blocks of
 at most R rounds (`restore_every`, the runner's cap via Bandit.max_refresh_every),
 the weights gamma^-j stay <= gamma^-R, and float32 keeps its accuracy. R = 1 is
 the paper's recursion exactly; gamma = 1 leaves the statistics untouched (the
 learners then equal LinUCB / epsilon-greedy decision for decision). Cost: a round
-as LinUCB's; a refresh a few batched [d', d'] products per arm, O(K d'^3), to be
-amortised over the block (see `shift_inverse` for why products, not Cholesky).
-degreedy stores W itself (one more [K, d', d'] array) because its
-replenishment needs it; dlinucb replenishes from W^-1 and M alone (dlinucb.py).
+as LinUCB's; a refresh about one batched [d', d'] product per arm for W^-1
+(blocked Woodbury updates, `shifted_inverse`), O(K d'^3), amortised over the
+block. Neither learner stores W: the shift is computed from W^-1 alone (dlinucb
+also needs M, dlinucb.py).
 
 References:
   Russac, Vernade and Cappe. "Weighted Linear Bandits for Non-Stationary
@@ -50,14 +50,49 @@ import jax
 import jax.numpy as jnp
 
 EXACT = jax.lax.Precision.HIGHEST  # never TF32 on the statistics
-DEFAULT_RESTORE_EVERY = 64
+DEFAULT_RESTORE_EVERY = 64  # R: rounds between replenishments (`make`'s default)
+DEFAULT_FLUSH_EVERY = 64  # B: the deferred form's buffer (dlinucb)
+# The runner's learners (bandits.make_for_runner) restore every R rounds for the
+# longest R <= LONGEST_RESTORE (a power of two) that keeps the regulariser above
+# MIN_FLOOR * reg, i.e. gamma^R >= MIN_FLOOR for the smallest gamma of the
+# learners sharing the program: the frame's weights then stay <= 1 / MIN_FLOOR
+# and float32 keeps its accuracy. A restore costs about seven [d', d'] products
+# per arm, a round about a LinUCB round, so a long R is what keeps the learners
+# near LinUCB's speed (scripts/bench_bandits.py).
+LONGEST_RESTORE = 256
+MIN_FLOOR = 1e-3
 
 
-def check_restore_every(restore_every: int) -> int:
-    """Validates the static block length R of the discounted learners."""
-    if not (isinstance(restore_every, int) and restore_every >= 1):
-        raise ValueError(f"restore_every must be an int >= 1, got {restore_every!r}")
-    return restore_every
+def restore_every_for(gamma_min: float) -> int:
+    """The longest power of two R <= LONGEST_RESTORE with gamma_min^R >= MIN_FLOOR.
+
+    Examples: gamma 0.9 -> 64, 0.95 -> 128, 0.98 -> 256, 1 -> 256.
+    """
+    gamma_min = float(gamma_min)
+    if not 0.0 < gamma_min <= 1.0:
+        raise ValueError(f"gamma must lie in (0, 1], got {gamma_min!r}")
+    rounds = LONGEST_RESTORE
+    while rounds > 1 and gamma_min**rounds < MIN_FLOOR:
+        rounds //= 2
+    return rounds
+
+
+def check_floor(gamma_min: float, restore_every: int) -> None:
+    """Rejects a restore period that lets the regulariser decay below MIN_FLOOR."""
+    if float(gamma_min) ** restore_every < MIN_FLOOR:
+        raise ValueError(
+            f"restore_every={restore_every} with gamma={gamma_min:g}: the "
+            f"regulariser would decay to {gamma_min**restore_every:.2g} of reg between "
+            f"restores (below {MIN_FLOOR:g}, beyond float32's accuracy); use "
+            f"restore_every <= {restore_every_for(gamma_min)} or leave it unset"
+        )
+
+
+def check_restore_every(value: int, name: str = "restore_every") -> int:
+    """Validates a static block length (R = restore_every, B = flush_every)."""
+    if not (isinstance(value, int) and value >= 1):
+        raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+    return value
 
 
 def round_weight(gamma: jax.Array, steps: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -72,19 +107,15 @@ def round_weight(gamma: jax.Array, steps: jax.Array) -> tuple[jax.Array, jax.Arr
     return jnp.power(gamma, -steps.astype(jnp.float32)), steps
 
 
-def replenish(design: jax.Array, reg: jax.Array, decay: jax.Array) -> jax.Array:
-    """decay * W + reg (1 - decay) I for W [K, d', d']: the prior back at reg."""
-    eye = jnp.eye(design.shape[-1], dtype=jnp.float32)
-    reg = jnp.asarray(reg, jnp.float32)
-    return decay * design + (reg * (1.0 - decay)) * eye[None]
-
-
 # the most Newton-Schulz steps (g = gamma^j so small that the bound is vacuous)
 MAX_NEWTON_STEPS = 40
 
 
 def shift_inverse(a_inv: jax.Array, decay: jax.Array, reg: jax.Array) -> jax.Array:
     """S^-1 for S = g I + reg (1 - g) P, P = W^-1 with W >= reg I: matmuls only.
+
+    `shifted_inverse` calls it on the small diagonal blocks of its Woodbury
+    updates (at the full width it would take 2 n products: 8 at g = 0.274).
 
     S's eigenvalues lie in [g, 1], so its condition number is at most 1/g =
     gamma^-j <= gamma^-R. The start X0 = 8 (I - reg (1 - g) P) / (2 a^2 - b^2)
@@ -126,31 +157,82 @@ def shift_inverse(a_inv: jax.Array, decay: jax.Array, reg: jax.Array) -> jax.Arr
     return 0.5 * (x + jnp.swapaxes(x, -1, -2))
 
 
+# the replenishment adds reg (1 - g) I in blocks of about this many coordinates
+WOODBURY_BLOCK = 32
+
+
+def shifted_inverse(a_inv: jax.Array, decay: jax.Array, reg: jax.Array) -> jax.Array:
+    """(g W + c I)^-1 from P = W^-1 (c = reg (1 - g)): blocked Woodbury updates.
+
+    Adding c I = c sum_b E_b E_b^T (E_b: the columns of I in block b of about
+    WOODBURY_BLOCK coordinates) one block at a time, starting from Q = P / g:
+
+        Q <- Q - Q_b (I / c + Q_bb)^-1 Q_b^T,   Q_b = Q[:, b], Q_bb = Q[b, b].
+
+    Each block reads columns and a principal block of Q, no product with E, so
+    the whole shift costs about one [d', d'] product (d'^3 multiply-adds in
+    rank-|b| updates) instead of the Newton-Schulz iteration's 2 n + 1 products.
+    The small [|b|, |b|] systems are well conditioned: c Q_bb <= (1 - g) / g, so
+    g (I + c Q_bb) has its eigenvalues in [g, 1], which is `shift_inverse`'s
+    setting (with g Q_bb <= P_bb <= I / reg in place of P).
+
+    Args:
+      a_inv: [..., d', d'] P, with W >= reg I.
+      decay: [] g in (0, 1] (at g = 1, c = 0 and P comes back unchanged).
+      reg: [] the regulariser.
+
+    Returns:
+      [..., d', d'] the inverse of g W + reg (1 - g) I, exactly symmetrised.
+    """
+    decay = jnp.asarray(decay, jnp.float32)
+    reg = jnp.asarray(reg, jnp.float32)
+    shift = reg * (1.0 - decay)
+    width = a_inv.shape[-1]
+    blocks = -(-width // WOODBURY_BLOCK)
+    edges = [round(i * width / blocks) for i in range(blocks + 1)]
+    # multiplications by one reciprocal: a division by a broadcast scalar may be
+    # rewritten differently under vmap, and the learners must not depend on it
+    inv_decay = 1.0 / decay
+    q = a_inv * inv_decay
+    for lo, hi in zip(edges[:-1], edges[1:]):  # static: a handful of blocks
+        cols = q[..., :, lo:hi]  # [..., d', |b|]
+        # (I / c + Q_bb)^-1 = c g (g I + reg (1 - g) g Q_bb)^-1
+        small = shift_inverse(decay * q[..., lo:hi, lo:hi], decay, reg)
+        small = (shift * decay) * small
+        gain = jnp.matmul(cols, small, precision=EXACT)  # [..., d', |b|]
+        q = q - jnp.matmul(gain, jnp.swapaxes(cols, -1, -2), precision=EXACT)
+    q = 0.5 * (q + jnp.swapaxes(q, -1, -2))
+    # The updates subtract from Q = P / g, whose directions without data are 1 / g
+    # times their result: they lose log10(1 / g) digits. One Newton step on the
+    # product form X S = P (S = g I + c P, S^-1 = (I - c X) / g) takes them back
+    # to an error of order cond(S) eps, as `shift_inverse` has (two products).
+    residual = a_inv - decay * q - shift * jnp.matmul(q, a_inv, precision=EXACT)
+    eye = jnp.broadcast_to(jnp.eye(width, dtype=jnp.float32), q.shape)
+    lift = (eye - shift * q) * inv_decay
+    q = q + jnp.matmul(residual, lift, precision=EXACT)
+    return 0.5 * (q + jnp.swapaxes(q, -1, -2))
+
+
 def reanchor(
     a_inv: jax.Array,
-    design: jax.Array,
     b: jax.Array,
     gamma: jax.Array,
     reg: jax.Array,
     steps: jax.Array,
-) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Moves the frame to now and replenishes the regulariser.
 
     Args:
       a_inv: [K, d', d'] W^-1.
-      design: [K, d', d'] W.
       b: [K, d'] B.
       gamma, reg: [] hyperparameters.
       steps: [] int32 rounds j since the anchor.
 
     Returns:
-      (a_inv, design, b, decay): the re-anchored W^-1, W and B, and gamma^j [].
+      (a_inv, b, decay): the re-anchored W^-1 and B, and gamma^j [].
       At gamma = 1 the inverse is kept as it is (nothing changed).
     """
     gamma = jnp.asarray(gamma, jnp.float32)
     decay = jnp.power(gamma, steps.astype(jnp.float32))
-    fresh = jnp.matmul(shift_inverse(a_inv, decay, reg), a_inv, precision=EXACT)
-    fresh = 0.5 * (fresh + jnp.swapaxes(fresh, -1, -2))  # S^-1 P = (new W)^-1
-    design = replenish(design, reg, decay)
-    a_inv = jnp.where(gamma < 1.0, fresh, a_inv)
-    return a_inv, design, decay * b, decay
+    fresh = shifted_inverse(a_inv, decay, reg)  # (g W + reg (1 - g) I)^-1
+    return jnp.where(gamma < 1.0, fresh, a_inv), decay * b, decay

@@ -45,10 +45,11 @@ because W >= reg I in the frame, so its condition number is at most gamma^-R),
     P_new = S^-1 P,   M_new = g^2 S^-1 M S^-1 + reg (1 - g^2) P_new^2,
     theta_new = P_new B_new,   B_new = g B
 
-(P_new W = S^-1, so P_new W~_new P_new expands to the M_new above). S^-1 by
-Newton-Schulz from a Chebyshev start (discount.shift_inverse: products only,
-as XLA CPU runs batched triangular solves one matrix at a time), O(K d'^3)
-per block. Float32 error in P and M does
+(P_new W = S^-1, so P_new W~_new P_new expands to the M_new above). P_new =
+(g W + reg (1 - g) I)^-1 by blocked Woodbury updates from P
+(discount.shifted_inverse: about one [d', d'] product), and g S^-1 = I - reg
+(1 - g) P_new needs no inverse of its own, so M_new takes three more products:
+O(K d'^3), about four products per arm, per block. Float32 error in P and M does
 not accumulate: an error in W (or W~) is discounted by gamma per round like the
 data, and theta is re-derived from B at every refresh. At gamma = 1 the refresh
 changes nothing (g = 1, S = I) but re-deriving theta = P B; P then drifts as
@@ -88,8 +89,8 @@ DEFER_FROM_WIDTH = 64
 class Pending(NamedTuple):
     """The block's rank-1 steps, not yet applied to P_0 and M_0 (R slots).
 
-    Slot j holds round j of the block (the state's `steps` slots are in use;
-    unused slots are zero, so they add nothing).
+    Slot j holds round j since the last refresh (the state's `filled` slots are
+    in use; unused slots are zero, so they add nothing).
     """
 
     u: jax.Array  # [R, d'] float32 u_j = P_j x_j (P before step j)
@@ -108,7 +109,8 @@ class DLinUCBState(NamedTuple):
     b: jax.Array  # [K, d'] float32 B now (b = gamma^j B), theta's source at refresh
     pending: Pending | None  # the steps since the refresh (deferred form only)
     count: jax.Array  # [K] int32 pulls per arm
-    steps: jax.Array  # [] int32 rounds j since the frame's anchor (slots in use)
+    steps: jax.Array  # [] int32 rounds j since the frame's anchor (the last restore)
+    filled: jax.Array  # [] int32 slots of `pending` in use (0 in the set form)
 
 
 def cov_update(
@@ -204,12 +206,15 @@ def replenished(
       The new P [..., d', d'], M (both exactly symmetrised) and theta [..., d'].
     """
     reg = jnp.asarray(reg, jnp.float32)
-    inv = discount.shift_inverse(a_inv, decay, reg)  # S^-1, a polynomial in P
-    a_new = jnp.matmul(inv, a_inv, precision=EXACT)  # S^-1 P (S and P commute)
-    a_new = 0.5 * (a_new + jnp.swapaxes(a_new, -1, -2))
-    two = jnp.matmul(jnp.matmul(inv, cov, precision=EXACT), inv, precision=EXACT)
+    decay = jnp.asarray(decay, jnp.float32)
+    a_new = discount.shifted_inverse(a_inv, decay, reg)  # (g W + reg (1 - g) I)^-1
+    # g S^-1 = g P_new W = I - reg (1 - g) P_new (from P_new (g W + c I) = I), so
+    # g^2 S^-1 M S^-1 needs no inverse of S
+    eye = jnp.broadcast_to(jnp.eye(a_inv.shape[-1], dtype=jnp.float32), a_inv.shape)
+    lift = eye - (reg * (1.0 - decay)) * a_new
+    two = jnp.matmul(jnp.matmul(lift, cov, precision=EXACT), lift, precision=EXACT)
     fresh = jnp.matmul(a_new, a_new, precision=EXACT)
-    cov_new = (decay * decay) * two + (reg * (1.0 - decay * decay)) * fresh
+    cov_new = two + (reg * (1.0 - decay * decay)) * fresh
     cov_new = 0.5 * (cov_new + jnp.swapaxes(cov_new, -1, -2))
     return a_new, cov_new, jnp.einsum("...ij,...j->...i", a_new, b)
 
@@ -220,6 +225,7 @@ def make_dlinucb(
     *,
     bias: bool = True,
     restore_every: int = discount.DEFAULT_RESTORE_EVERY,
+    flush_every: int = discount.DEFAULT_FLUSH_EVERY,
     update_form: str = "set",
 ) -> Bandit:
     """Makes a D-LinUCB learner (reads alpha, reg and gamma).
@@ -228,8 +234,10 @@ def make_dlinucb(
       num_arms: K.
       dim: raw context width d.
       bias: prepend a constant-1 feature.
-      restore_every: R, the most rounds between refreshes (the runner's cap):
-        the regulariser is replenished at every refresh.
+      restore_every: R, the rounds between restores (`Bandit.restore`, which
+        the runner calls every R rounds): the regulariser is replenished there.
+      flush_every: B, the deferred form's buffer (the most rounds between
+        refreshes, which apply it: the runner's cap); min(B, R) slots.
       update_form: how a step reaches P and M (the same learner up to float32
         rounding). "set" rewrites the played arm's P and M every round; at
         gamma = 1 it makes LinUCB's decisions bitwise. "deferred" leaves P_0
@@ -246,6 +254,7 @@ def make_dlinucb(
       A Bandit.
     """
     restore_every = discount.check_restore_every(restore_every)
+    slots = min(discount.check_restore_every(flush_every, "flush_every"), restore_every)
     if update_form not in UPDATE_FORMS:
         raise ValueError(
             f"update_form must be one of {UPDATE_FORMS}, got {update_form!r}"
@@ -260,9 +269,10 @@ def make_dlinucb(
         return DLinUCBState(
             **first,  # a_inv, b, theta
             cov=first["a_inv"],  # W~ = W at t = 0 (both weigh earlier data 1): M = W^-1
-            pending=empty(restore_every, width) if is_deferred else None,
+            pending=empty(slots, width) if is_deferred else None,
             count=jnp.zeros((num_arms,), jnp.int32),
             steps=jnp.zeros((), jnp.int32),
+            filled=jnp.zeros((), jnp.int32),
         )
 
     def _products(state: DLinUCBState, x: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -328,43 +338,62 @@ def make_dlinucb(
                 a_inv=state.a_inv.at[action].set(a_arm),
                 cov=state.cov.at[action].set(cov_arm),
             )
-        # R steps without a refresh: the extra one poisons the scores (NaN)
+        # B steps without a refresh: the extra one poisons the scores (NaN)
         # instead of dropping a step silently
-        scale = jnp.where(state.steps < restore_every, scale, jnp.nan)
-        slot = jnp.minimum(state.steps, restore_every - 1)
+        scale = jnp.where(state.filled < slots, scale, jnp.nan)
+        slot = jnp.minimum(state.filled, slots - 1)
         pending = state.pending
         return new._replace(
+            filled=state.filled + 1,
             pending=Pending(
                 u=pending.u.at[slot].set(u),
                 m=pending.m.at[slot].set(m),
                 scale=pending.scale.at[slot].set(scale),
                 fresh=pending.fresh.at[slot].set(scale * scale * (1.0 + x @ m)),
                 arm=pending.arm.at[slot].set(action),
-            )
+            ),
         )
 
     def refresh(state: DLinUCBState, hp: Hyper) -> DLinUCBState:
+        """Applies the buffer (deferred form) and re-derives theta = P B."""
+        del hp  # the frame stays: nothing is discounted or replenished here
         a_now, cov_now = flush(state) if is_deferred else (state.a_inv, state.cov)
+        return state._replace(
+            a_inv=a_now,
+            cov=cov_now,
+            theta=jnp.einsum("kij,kj->ki", a_now, state.b),
+            pending=empty(slots, width) if is_deferred else None,
+            filled=jnp.zeros_like(state.filled),
+        )
+
+    def restore(state: DLinUCBState, hp: Hyper) -> DLinUCBState:
+        """A refresh, then the frame moved to now and the regulariser replenished."""
+        state = refresh(state, hp)
         gamma = jnp.asarray(hp.gamma, jnp.float32)
         decay = jnp.power(gamma, state.steps.astype(jnp.float32))
         b = decay * state.b
-        a_inv, cov, theta = replenished(a_now, cov_now, b, decay, hp.reg)  # all K
+        a_inv, cov, theta = replenished(state.a_inv, state.cov, b, decay, hp.reg)
         keep = gamma >= 1.0  # nothing to replenish: P and M as they are
-        return DLinUCBState(
-            a_inv=jnp.where(keep, a_now, a_inv),
-            cov=jnp.where(keep, cov_now, cov),
-            theta=jnp.where(keep, jnp.einsum("kij,kj->ki", a_now, b), theta),
+        return state._replace(
+            a_inv=jnp.where(keep, state.a_inv, a_inv),
+            cov=jnp.where(keep, state.cov, cov),
+            theta=jnp.where(keep, state.theta, theta),
             b=b,
-            pending=empty(restore_every, width) if is_deferred else None,
-            count=state.count,
             steps=jnp.zeros_like(state.steps),
         )
 
     def theta(state: DLinUCBState) -> jax.Array:
         return state.theta
 
-    options = dict(bias=bias, restore_every=restore_every, update_form=update_form)
+    options = dict(
+        bias=bias,
+        restore_every=restore_every,
+        flush_every=slots,
+        update_form=update_form,
+    )
     return Bandit(
         "dlinucb", num_arms, dim, init, select, update, refresh, theta,
-        max_refresh_every=restore_every, options=tuple(sorted(options.items())),
+        max_refresh_every=slots if is_deferred else None,
+        options=tuple(sorted(options.items())),
+        restore=restore, restore_every=restore_every,
     )  # fmt: skip

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from mjx_bite import bandits
+from mjx_bite import bandits, round_blocks
 from mjx_bite import run as runner
 from mjx_bite.bandits import lints, reference_drift
 from mjx_bite.envs.synthetic import make_synthetic
@@ -161,7 +161,7 @@ def test_gamma_one_is_the_undiscounted_learner(name, plain, epsilon):
 
 
 def test_dlinucb_deferred_form_equals_set_form():
-    """After a block, the deferred form's P, M and theta (applied at refresh)
+    """After a block, the deferred form's P, M and theta (applied at restore)
     equal those the set form wrote every round; M = V^-1 V~ V^-1 of the float64
     reference; one update past R rounds without a refresh turns scores to NaN."""
     dim, rounds, reg, gamma = 5, 24, 0.7, 0.9
@@ -180,7 +180,7 @@ def test_dlinucb_deferred_form_equals_set_form():
     x = jnp.asarray(xs[0])
     picks = {f: int(b.select(None, st, x, hp)[0]) for f, (b, st) in states.items()}
     assert picks["set"] == picks["deferred"]
-    states = {f: b.refresh(st, hp) for f, (b, st) in states.items()}
+    states = {f: b.restore(st, hp) for f, (b, st) in states.items()}
     for field in ("a_inv", "cov", "theta", "b"):
         np.testing.assert_allclose(
             getattr(states["deferred"], field), getattr(states["set"], field),
@@ -198,7 +198,7 @@ def test_dlinucb_deferred_form_equals_set_form():
     state = bandit.init(hp)
     for x, a, c in zip(xs[:3], arms[:3], losses[:3], strict=True):
         state = bandit.update(state, x, a, c, 1.0, hp)  # the third is one too many
-    assert np.isnan(np.asarray(bandit.refresh(state, hp).cov)).any()
+    assert np.isnan(np.asarray(bandit.restore(state, hp).cov)).any()
 
 
 def test_discounting_forgets():
@@ -213,7 +213,7 @@ def test_discounting_forgets():
         for t in range(80):  # arm 0: loss 0 for 40 rounds, then 1
             state = bandit.update(state, x, 0, jnp.float32(t >= 40), 1.0, hp)
             if (t + 1) % 8 == 0:
-                state = bandit.refresh(state, hp)
+                state = bandit.restore(state, hp)
         est[gamma] = float(bandit.theta(state)[0, 0])
     assert est[1.0] == pytest.approx(40 / 81, rel=1e-4)  # ridge on 80 rows
     # discounted ridge: sum of 0.9^(79-s) over the 40 failures / (reg + all weights)
@@ -370,12 +370,26 @@ def test_vmapped_runs_equal_single_runs(name, options):
 # ---------------------------------------------------------------- options
 
 
-def test_discounted_learners_cap_the_refresh_interval():
+def test_discounted_learners_schedule_their_restores():
+    """restore_every sets the runner's restores; dlinucb's buffer caps refreshes."""
     for name in ("dlinucb", "degreedy"):
-        assert bandits.make(name, K, 4).max_refresh_every == 64
-        assert bandits.make(name, K, 4, restore_every=8).max_refresh_every == 8
+        assert bandits.make(name, K, 4).restore_every == 64
+        assert bandits.make(name, K, 4, restore_every=8).restore_every == 8
         with pytest.raises(ValueError, match="restore_every"):
             bandits.make(name, K, 4, restore_every=0)
+    assert bandits.make("degreedy", K, 4).max_refresh_every is None
+    deferred = dict(update_form="deferred")
+    assert bandits.make("dlinucb", K, 4, **deferred).max_refresh_every == 64
+    short = bandits.make("dlinucb", K, 4, restore_every=8, **deferred)
+    assert short.max_refresh_every == 8
+    small = bandits.make("dlinucb", K, 4, flush_every=16, **deferred)
+    assert small.max_refresh_every == 16
+    with pytest.raises(ValueError, match="flush_every"):
+        bandits.make("dlinucb", K, 4, flush_every=0)
+    # the runner's blocks: B-round blocks, a restore every R rounds
+    learner = bandits.make("dlinucb", K, 4, restore_every=256, **deferred)
+    assert round_blocks.blocks_of(learner, 1000, 256) == (64, 4)
+    assert round_blocks.blocks_of(bandits.make("degreedy", K, 4), 1000, 256) == (64, 1)
     # no write-back option for degreedy: the runner's learner is the plain one
     assert (
         bandits.make_for_runner("degreedy", K, 512).options
@@ -417,3 +431,23 @@ def test_sweep_with_a_gamma_axis(tmp_path):
     with pytest.raises(ValueError, match="gamma"):
         cfg.axes.gamma = (0.0,)
         specs.sweep_spec(cfg)
+
+
+def test_runner_restores_as_rarely_as_the_smallest_gamma_allows():
+    """make_for_runner: R = the longest power of two <= 256 with gamma^R >= 1e-3;
+    an explicit restore_every below that floor is rejected by name."""
+    from mjx_bite.bandits import discount
+
+    assert [discount.restore_every_for(g) for g in (0.9, 0.95, 0.98, 1.0)] == [
+        64,
+        128,
+        256,
+        256,
+    ]
+    for gammas, want in (((0.98, 0.95), 128), ((1.0,), 256), (None, 64)):
+        learner = bandits.make_for_runner("dlinucb", K, 4, gammas=gammas)
+        assert learner.restore_every == want
+    with pytest.raises(ValueError, match="restore_every=256 with gamma=0.9"):
+        bandits.make_for_runner("degreedy", K, 4, gammas=(0.9,), restore_every=256)
+    # learners without a discount take no restore period
+    assert bandits.make_for_runner("linucb", K, 4, gammas=(0.9,)).restore is None

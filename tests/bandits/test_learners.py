@@ -82,12 +82,11 @@ def test_options_change_widths(name):
         chex.assert_shape(
             (state.a_inv, state.b, state.gram), ((K, D, D), (K, D), (K, D, D))
         )
-    else:  # the discounted learners store W (degreedy) or M (dlinucb) too
+    else:  # the discounted learners: W^-1 and B (dlinucb: also M)
         state = bandits.make(name, K, D, bias=False).init(hp)
-        second = state.cov if name == "dlinucb" else state.design
-        chex.assert_shape(
-            (state.a_inv, state.b, second), ((K, D, D), (K, D), (K, D, D))
-        )
+        chex.assert_shape((state.a_inv, state.b), ((K, D, D), (K, D)))
+        if name == "dlinucb":
+            chex.assert_shape(state.cov, (K, D, D))
     with pytest.raises(ValueError, match="prior has shapes"):  # prior includes bias
         bandits.make(name, K, D, bias=False).init(hp, _prior())
 

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_bite import bandits
+from mjx_bite import bandits, round_blocks
 from mjx_bite import run as runner
 from mjx_bite.bandits import reference
 from mjx_bite.bandits.reference import History
@@ -58,14 +58,15 @@ def forced_decisions(bandit, hp, key, contexts, histories, priors, refresh=256):
     """JAX learners fed given (action, loss, prob) histories; their own decisions.
 
     One learner per history, vmapped with its prior (priors stacked on axis 0).
-    Mirrors make_run: select with fold_in(key_agent, t), refresh every `refresh`.
+    Mirrors make_run: select with fold_in(key_agent, t), make_run's refresh and
+    restore schedule (mjx_bite/round_blocks.py) for refresh_every = `refresh`.
 
     Returns:
       actions [H, T], probs [H, T] as numpy.
     """
     key_agent = runner.split_run_key(key)[2]
     horizon = contexts.shape[0]
-    num_blocks, tail = divmod(horizon, refresh)
+    block, per_restore = round_blocks.blocks_of(bandit, horizon, refresh)
 
     def one(contexts, actions, losses, probs, hp, prior):
         def step(state, inp):
@@ -74,21 +75,12 @@ def forced_decisions(bandit, hp, key, contexts, histories, priors, refresh=256):
             action, prob = bandit.select(key_select, state, x, hp)
             return bandit.update(state, x, a, c, p, hp), (action, prob)
 
-        def block(state, inp):
-            state, out = jax.lax.scan(step, state, inp)
-            return bandit.refresh(state, hp), out
-
         xs = (jnp.arange(horizon, dtype=jnp.int32), contexts, actions, losses, probs)
-        cut = num_blocks * refresh
-        head = jax.tree.map(
-            lambda v: v[:cut].reshape(num_blocks, refresh, *v.shape[1:]), xs
-        )
-        state, out = jax.lax.scan(block, bandit.init(hp, prior), head)
-        out = jax.tree.map(lambda v: v.reshape(cut), out)
-        if tail:
-            rest = jax.lax.scan(step, state, jax.tree.map(lambda v: v[cut:], xs))[1]
-            out = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), out, rest)
-        return out
+        restore = (lambda s: bandit.restore(s, hp)) if bandit.restore else None
+        return round_blocks.scan_rounds(
+            step, bandit.init(hp, prior), xs, horizon, block, per_restore,
+            lambda s: bandit.refresh(s, hp), restore,
+        )[1]  # fmt: skip
 
     fn = jax.jit(jax.vmap(one, in_axes=(None, 0, 0, 0, None, 0)))
     stacked = [np.stack([getattr(h, f) for h in histories]) for f in History._fields]
