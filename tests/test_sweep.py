@@ -165,17 +165,21 @@ def test_distinct_rows_pads_and_indexes():
         distinct_rows(rows, 2)
 
 
+def _random_prior(seed, k=6, width=9):
+    """A warm start of 20 random rows per arm (width 9: d = 8 plus the bias)."""
+    rng = np.random.default_rng(seed)
+    rows = rng.normal(size=(k, 20, width)).astype(np.float32)
+    return bandits.Prior(
+        xx=jnp.asarray(np.einsum("kni,knj->kij", rows, rows)),
+        xc=jnp.asarray(rng.uniform(size=(k, width)).astype(np.float32)),
+    )
+
+
 def test_warm_started_chunks_equal_learners_run_alone(synthetic, monkeypatch):
     """Each chunk builds one initial state per distinct hyper row; learner i
     must still equal the same learner initialised and run on its own."""
     env, params = synthetic
-    k, width = 6, 9
-    rng = np.random.default_rng(0)
-    rows = rng.normal(size=(k, 20, width)).astype(np.float32)
-    prior = bandits.Prior(
-        xx=jnp.asarray(np.einsum("kni,knj->kij", rows, rows)),
-        xc=jnp.asarray(rng.uniform(size=(k, width)).astype(np.float32)),
-    )
+    prior = _random_prior(seed=0)
     bandit = bandits.make("linucb", 6, 8)
     grid = build_grid("linucb", dict(alpha=(0.1, 1.0), reg=(0.5, 10.0)), num_seeds=3)
     calls = []
@@ -233,13 +237,7 @@ def test_grids_over_one_prior_build_their_initial_states_once(synthetic, monkeyp
     from mjx_bite.learner_rows import StartCache
 
     env, params = synthetic
-    k, width = 6, 9
-    rng = np.random.default_rng(1)
-    rows = rng.normal(size=(k, 20, width)).astype(np.float32)
-    prior = bandits.Prior(
-        xx=jnp.asarray(np.einsum("kni,knj->kij", rows, rows)),
-        xc=jnp.asarray(rng.uniform(size=(k, width)).astype(np.float32)),
-    )
+    prior = _random_prior(seed=1)
     grid = build_grid("egreedy", dict(epsilon=(0.0, 0.1), reg=(2.0,)), num_seeds=6)
     builds = []
     get = StartCache.get
