@@ -133,3 +133,32 @@ def test_bad_noise_mode_and_row_mismatch(world):
 def test_builder_rejects_bad_noise_before_simulating(tmp_path):
     with pytest.raises(ValueError, match="env.noise must be one of"):
         make(LiveSpec(noise="later"), 8, cache_dir=tmp_path)
+
+
+def test_builder_gives_the_attempt_the_tables_food_names(tmp_path, monkeypatch):
+    """The iros2020 controller's per-food thresholds need the food names: the
+    live env passes the table's (no table is simulated here)."""
+    from mjx_bite import specs
+    from mjx_bite.envs import table as table_env
+    from mjx_bite.sim import scene as scene_lib
+    from mjx_bite.sim import skewer
+    from tests.modules import REPO, load_module
+
+    cfg = load_module(REPO / "configs/sim.py", "sim_config_live").get_config()
+    cfg.controller = "iros2020"
+    sim = specs.sim_spec(cfg)
+    seen = {}
+
+    class StopError(Exception):
+        pass
+
+    def attempt(scn, params, **kwargs):
+        seen.update(kwargs)
+        raise StopError
+
+    monkeypatch.setattr(table_env, "make", lambda *a, **k: (None, None, None))
+    monkeypatch.setattr(scene_lib, "make_scene", lambda spec: None)
+    monkeypatch.setattr(skewer, "make_attempt", attempt)
+    with pytest.raises(StopError):
+        make(LiveSpec(sim=sim), 8, cache_dir=tmp_path)
+    assert seen["food_names"] == tuple(sim.table.foods)

@@ -174,7 +174,7 @@ def make(
     _, table, prior = table_env.make(
         _table_spec(spec), dim, num_arms=num_arms, cache_dir=cache_dir, **kwargs
     )
-    instances, _ = outcomes.table_instances(sim.table, sim.library)
+    instances, food_names = outcomes.table_instances(sim.table, sim.library)
     missing = outcomes.missing_shapes(sim.table.scene, instances)
     if missing:  # one learner batch mixes foods, so one scene must carry them all
         raise ValueError(
@@ -182,7 +182,8 @@ def make(
             f"{sim.table.scene.shapes}, the foods also need {missing}"
         )
     scn = scene_lib.make_scene(sim.table.scene)
-    attempt = skewer.make_attempt(scn, sim.params)
+    # the names index the per-food force thresholds (controller iros2020)
+    attempt = skewer.make_attempt(scn, sim.params, food_names=tuple(food_names))
     params = live_params(
         table, instances, outcomes.table_noise_key(sim.table), spec.noise
     )
