@@ -79,6 +79,11 @@ def parse(argv: list[str]) -> argparse.Namespace:
         "from the program's memory analysis)",
     )  # fmt: skip
     p.add_argument("--min-seconds", type=float, default=1.0, help="timing per cell")
+    p.add_argument(
+        "--ratio-rounds", type=int, default=3,
+        help="CPU: calls per program in the interleaved timing behind the ratio "
+        "targets (0: skip it and take the ratios from the table)",
+    )  # fmt: skip
     p.add_argument("--ref-seconds", type=float, default=2.0, help="NumPy timing per d")
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("."))
     p.add_argument("--no-compile-cache", action="store_true", help="time cold compiles")
@@ -146,16 +151,15 @@ def make_learner(name: str, dim: int, pool: int) -> bandits.Bandit:
     return learner
 
 
-def bench_jax(
-    learner: bandits.Bandit, num: int, steps: int, min_seconds: float,
-    init: str = "", pool: int = 1024, budget: float = float("inf"),
+def compiled_call(
+    learner: bandits.Bandit, num: int, steps: int, init: str = "", pool: int = 1024
 ):  # fmt: skip
-    """(compile seconds, seconds per call of L learners x T rounds, peak bytes).
+    """(compile seconds, call, compiled peak bytes) of L learners x T rounds.
 
     learner: from make_learner, over a synthetic bandit of `pool` contexts.
     init "": no warm start (jit(vmap(run))); "own" / "shared": a warm-started
     chunk as sweeps run it, every learner initialising itself or one shared state.
-    A program whose compiled peak exceeds `budget` bytes is not run (None s/call).
+    call() runs the program once and blocks until its results are ready.
     """
     dim = learner.dim
     env, params = make_synthetic(jax.random.key(0), dim, K, pool_size=pool)
@@ -176,12 +180,76 @@ def bench_jax(
     start = time.perf_counter()
     fn = fn.lower(*args).compile()
     compile_s = time.perf_counter() - start
-    peak = memory.compiled_peak_bytes(fn)
+    return (
+        compile_s,
+        lambda: jax.block_until_ready(fn(*args)),
+        memory.compiled_peak_bytes(fn),
+    )
+
+
+def bench_jax(
+    learner: bandits.Bandit, num: int, steps: int, min_seconds: float,
+    init: str = "", pool: int = 1024, budget: float = float("inf"),
+):  # fmt: skip
+    """(compile seconds, median seconds per call, peak bytes); see compiled_call.
+
+    A program whose compiled peak exceeds `budget` bytes is not run (None s/call).
+    """
+    compile_s, call, peak = compiled_call(learner, num, steps, init, pool)
     if peak > budget:
         return compile_s, None, peak
-    call = lambda: jax.block_until_ready(fn(*args))  # noqa: E731
     call()  # warm-up
     return compile_s, _median_seconds(call, min_seconds), peak
+
+
+def interleaved_ratios(args: argparse.Namespace) -> tuple[list[str], dict]:
+    """Rates x LinUCB's with the programs timed in turn (the ratio targets).
+
+    Cells measured one after another see whatever load the machine has at the
+    time; here, per (d, L), LinUCB and every learner with a ratio target run
+    one call each in turn, `--ratio-rounds` times, and each keeps its fastest
+    call, so a load burst costs all of them alike.
+
+    Returns:
+      (table lines, {(name, d, L): rate / LinUCB's rate}).
+    """
+    names = [n for n in args.algorithms if n in RATIO_TARGETS]
+    dims = [d for d in args.dims if d in CPU_TARGETS]
+    if not names or "linucb" not in args.algorithms or not dims:
+        return [], {}
+    lines = [
+        "",
+        f"Interleaved (fastest of {args.ratio_rounds} calls each, taken in turn):",
+        "",
+        "| d | L | " + " | ".join(f"{n} s/call" for n in ["linucb", *names])
+        + " | " + " | ".join(f"{n} x LinUCB" for n in names) + " |",
+        "|---:|---:|" + "---:|" * (1 + 2 * len(names)),
+    ]  # fmt: skip
+    ratios = {}
+    for dim in dims:
+        for num in args.learners:
+            calls = {}
+            for name in ["linucb", *names]:
+                learner = make_learner(name, dim, args.pool)
+                _, call, peak = compiled_call(learner, num, args.steps, "", args.pool)
+                if peak <= args.budget_gb * 1e9:
+                    call()  # warm-up
+                    calls[name] = call
+            if "linucb" not in calls:
+                continue
+            best = {name: float("inf") for name in calls}
+            for _ in range(args.ratio_rounds):
+                for name, call in calls.items():
+                    tick = time.perf_counter()
+                    call()
+                    best[name] = min(best[name], time.perf_counter() - tick)
+            cell = {n: best["linucb"] / best[n] for n in names if n in best}
+            ratios.update({(n, dim, num): r for n, r in cell.items()})
+            timed = [f"{best[n]:.4f}" if n in best else "" for n in ["linucb", *names]]
+            shown = [f"{cell[n]:.2f}" if n in cell else "" for n in names]
+            lines.append(f"| {dim} | {num} | " + " | ".join(timed + shown) + " |")
+            print(lines[-1], flush=True)
+    return lines, ratios
 
 
 def bench_reference(name: str, dim: int, seconds: float) -> float:
@@ -208,8 +276,9 @@ def bench_reference(name: str, dim: int, seconds: float) -> float:
     return rows / float(np.median([one(rows) for _ in range(3)]))
 
 
-def targets(results: dict, cpu: bool) -> list[str]:
-    """PASS/MISS lines for the targets this run measured."""
+def targets(results: dict, cpu: bool, ratios: dict | None = None) -> list[str]:
+    """PASS/MISS lines for the targets this run measured (the ratio targets
+    from the interleaved timings where they ran)."""
     out = []
     for (name, dim, num), (rate, ref) in sorted(results.items()):
         if cpu and num == 1024 and dim in CPU_TARGETS:
@@ -226,6 +295,14 @@ def targets(results: dict, cpu: bool) -> list[str]:
         else:
             continue
         out[-1] = out[-1].replace("- ", f"- {'PASS' if ok else 'MISS'}: ", 1)
+    if ratios:
+        for (name, dim, num), ratio in sorted(ratios.items()):
+            goal = RATIO_TARGETS[name]
+            out.append(
+                f"- {'PASS' if ratio >= goal else 'MISS'}: {name} L={num} d={dim}: "
+                f"{ratio:.2f}x LinUCB (>= {goal:g}x, interleaved)"
+            )
+        return ["Targets:", *out]
     for (name, dim, num), (rate, _) in sorted(results.items()):
         goal = RATIO_TARGETS.get(name)
         base = results.get(("linucb", dim, num))
@@ -301,13 +378,21 @@ def main(argv: list[str]) -> None:
                 print(lines[-1], flush=True)
                 # the table so far, so an interrupted run still leaves its rows
                 write(args.out, dev.platform, lines, results)
-    print(write(args.out, dev.platform, lines, results))
+    ratios = {}
+    if dev.platform == "cpu" and args.ratio_rounds > 0 and not args.warm_start:
+        more, ratios = interleaved_ratios(args)
+        lines += more
+    print(write(args.out, dev.platform, lines, results, ratios))
     print(f"wrote {args.out / f'bench_bandits_{dev.platform}.md'}")
 
 
-def write(out: pathlib.Path, platform: str, lines: list[str], results: dict) -> str:
+def write(
+    out: pathlib.Path, platform: str, lines: list[str], results: dict,
+    ratios: dict | None = None,
+) -> str:  # fmt: skip
     """Writes the table (and target lines) atomically; returns its text."""
-    text = "\n".join([*lines, "", *targets(results, platform == "cpu")]) + "\n"
+    found = targets(results, platform == "cpu", ratios)
+    text = "\n".join([*lines, "", *found]) + "\n"
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile("w", dir=out, delete=False) as tmp:
         tmp.write(text)
