@@ -339,16 +339,16 @@ def sweep_spec(cfg: Any) -> SweepSpec:
         strength=strength,  # axes.strength sweeps it
     )
     bandits.validate_hyper(*hyper)
+    axes = _hyper_axes(cfg)
     for name in cfg.algorithms:  # static options (e.g. update_form): no tracing
         for d in dims:
             bandits.make_for_runner(
                 name,
                 int(cfg.base.num_arms),
                 d,
-                gammas=_gammas(_hyper_axes(cfg), hyper),
+                gammas=_gammas(axes, hyper),
                 **_factory_options(name, cfg.base.options),
             )
-    axes = _hyper_axes(cfg)
     for name, values in axes.items():
         bandits.validate_hyper(**{name: np.asarray(values, np.float64)})
     num_arms, horizon = int(cfg.base.num_arms), int(cfg.base.horizon)

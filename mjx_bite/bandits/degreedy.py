@@ -5,9 +5,9 @@ The statistics of every arm are discounted by gamma each round as in D-LinUCB
 update of the played arm per round, the regulariser replenished at refresh), and
 updates are importance weighted by 1/p as in `egreedy`. theta = W^-1 B is kept
 incrementally (it does not change for the arms not played: the discount scales W
-and B alike), so `select` reads theta [K, d'] only; a refresh re-derives it after
-replenishing the regulariser (`discount.shifted_inverse`, about one [d', d']
-product per arm and block).
+and B alike), so `select` reads theta [K, d'] only; a refresh re-derives it, and
+a restore after replenishing the regulariser (`discount.shifted_inverse`, about
+three [d', d'] products per arm).
 At gamma = 1 the learner makes egreedy's decisions exactly.
 
 No pooled form (the replenishment shifts V by a multiple of I, which the
@@ -61,7 +61,7 @@ def make_degreedy(
     Returns:
       A Bandit.
     """
-    restore_every = discount.check_restore_every(restore_every)
+    restore_every = discount.check_block_length(restore_every)
     width = dim + int(bias)
 
     def init(hp: Hyper, prior: Prior | None = None) -> DEGreedyState:

@@ -29,15 +29,15 @@ replenished in one lump at each refresh,
 
     W <- gamma^j W + reg (1 - gamma^j) I   (W^-1 by `shifted_inverse`),
 
-so reg_t = reg gamma^(t - t0) stays in [reg gamma^R, reg] for refresh blocks of
-at most R rounds (`restore_every`, the runner's cap via Bandit.max_refresh_every),
+so reg_t = reg gamma^(t - t0) stays in [reg gamma^R, reg] between restores at
+most R rounds apart (`restore_every`; the runner calls `Bandit.restore`),
 the weights gamma^-j stay <= gamma^-R, and float32 keeps its accuracy. R = 1 is
 the paper's recursion exactly; gamma = 1 leaves the statistics untouched (the
 learners then equal LinUCB / epsilon-greedy decision for decision). Cost: a round
-as LinUCB's; a refresh about one batched [d', d'] product per arm for W^-1
-(blocked Woodbury updates, `shifted_inverse`), O(K d'^3), amortised over the
-block. Neither learner stores W: the shift is computed from W^-1 alone (dlinucb
-also needs M, dlinucb.py).
+as LinUCB's; a restore about three batched [d', d'] products per arm for W^-1
+(blocked Woodbury updates and one Newton step, `shifted_inverse`), O(K d'^3),
+amortised over the R rounds. Neither learner stores W: the shift is computed
+from W^-1 alone (dlinucb also needs M, dlinucb.py).
 
 References:
   Russac, Vernade and Cappe. "Weighted Linear Bandits for Non-Stationary
@@ -88,7 +88,7 @@ def check_floor(gamma_min: float, restore_every: int) -> None:
         )
 
 
-def check_restore_every(value: int, name: str = "restore_every") -> int:
+def check_block_length(value: int, name: str = "restore_every") -> int:
     """Validates a static block length (R = restore_every, B = flush_every)."""
     if not (isinstance(value, int) and value >= 1):
         raise ValueError(f"{name} must be an int >= 1, got {value!r}")
@@ -170,8 +170,9 @@ def shifted_inverse(a_inv: jax.Array, decay: jax.Array, reg: jax.Array) -> jax.A
         Q <- Q - Q_b (I / c + Q_bb)^-1 Q_b^T,   Q_b = Q[:, b], Q_bb = Q[b, b].
 
     Each block reads columns and a principal block of Q, no product with E, so
-    the whole shift costs about one [d', d'] product (d'^3 multiply-adds in
-    rank-|b| updates) instead of the Newton-Schulz iteration's 2 n + 1 products.
+    the updates cost about one [d', d'] product (d'^3 multiply-adds in rank-|b|
+    updates), and with the Newton step below about three, instead of the
+    Newton-Schulz iteration's 2 n + 1 products (9 at g = 0.274).
     The small [|b|, |b|] systems are well conditioned: c Q_bb <= (1 - g) / g, so
     g (I + c Q_bb) has its eigenvalues in [g, 1], which is `shift_inverse`'s
     setting (with g Q_bb <= P_bb <= I / reg in place of P).

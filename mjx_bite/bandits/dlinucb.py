@@ -47,11 +47,11 @@ because W >= reg I in the frame, so its condition number is at most gamma^-R),
 
 (P_new W = S^-1, so P_new W~_new P_new expands to the M_new above). P_new =
 (g W + reg (1 - g) I)^-1 by blocked Woodbury updates from P
-(discount.shifted_inverse: about one [d', d'] product), and g S^-1 = I - reg
+(discount.shifted_inverse: about three [d', d'] products), and g S^-1 = I - reg
 (1 - g) P_new needs no inverse of its own, so M_new takes three more products:
-O(K d'^3), about four products per arm, per block. Float32 error in P and M does
+O(K d'^3), about seven products per arm, per restore. Float32 error in P and M does
 not accumulate: an error in W (or W~) is discounted by gamma per round like the
-data, and theta is re-derived from B at every refresh. At gamma = 1 the refresh
+data, and theta is re-derived from B at every refresh. At gamma = 1 a restore
 changes nothing (g = 1, S = I) but re-deriving theta = P B; P then drifts as
 LinUCB's A^-1 does.
 
@@ -253,8 +253,8 @@ def make_dlinucb(
     Returns:
       A Bandit.
     """
-    restore_every = discount.check_restore_every(restore_every)
-    slots = min(discount.check_restore_every(flush_every, "flush_every"), restore_every)
+    restore_every = discount.check_block_length(restore_every)
+    slots = min(discount.check_block_length(flush_every, "flush_every"), restore_every)
     if update_form not in UPDATE_FORMS:
         raise ValueError(
             f"update_form must be one of {UPDATE_FORMS}, got {update_form!r}"
