@@ -31,6 +31,8 @@ ARRAY_FIELDS = (
     "insertion_slip",
     "haptic",
 )
+# fields only some tables have (None where a table has not): saved when present
+OPTIONAL_FIELDS = ("tripped",)
 
 
 class OutcomeTable(NamedTuple):
@@ -49,6 +51,9 @@ class OutcomeTable(NamedTuple):
     insertion_slip: np.ndarray  # [N, 6, S] float32 m
     haptic: np.ndarray  # [N, 6, S, 64, 6] float32 fork force/torque, 64 samples
     food_names: tuple[str, ...]
+    # [N, 6, S] bool, the until-touch controller's insertion ended on its
+    # force/torque threshold; None under the position insertion (no trips)
+    tripped: np.ndarray | None = None
 
 
 def success_rate(table: OutcomeTable) -> np.ndarray:
@@ -62,6 +67,7 @@ def success_rate(table: OutcomeTable) -> np.ndarray:
 def save_table(path: pathlib.Path, table: OutcomeTable) -> pathlib.Path:
     """Saves the table as one npz (atomic)."""
     arrays = {k: getattr(table, k) for k in ARRAY_FIELDS}
+    arrays |= {k: v for k in OPTIONAL_FIELDS if (v := getattr(table, k)) is not None}
     return atomic_save_npz(path, food_names=np.array(table.food_names), **arrays)
 
 
@@ -71,6 +77,7 @@ def load_table(path: pathlib.Path) -> OutcomeTable:
     return OutcomeTable(
         food_names=tuple(str(x) for x in raw["food_names"]),
         **{k: raw[k] for k in ARRAY_FIELDS},
+        **{k: raw[k] for k in OPTIONAL_FIELDS if k in raw},
     )
 
 

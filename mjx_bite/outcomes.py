@@ -25,6 +25,7 @@ from mjx_bite.io import atomic_save_npz, load_npz, verified, write_checksum
 from mjx_bite.outcome_table import (
     ARRAY_FIELDS,
     CSV_COLUMNS,
+    OPTIONAL_FIELDS,
     OutcomeTable,
     csv_rows,
     load_table,
@@ -184,6 +185,7 @@ def simulate(
         .astype(np.float32)
         .reshape(n, 6, num_seeds, NUM_HAPTIC, 6),
         food_names=tuple(food_names),
+        tripped=grid(flat["tripped"]).astype(bool) if "tripped" in flat else None,
     )
 
 
@@ -374,8 +376,10 @@ def _merge(parts: list[tuple[np.ndarray, OutcomeTable]], n: int) -> OutcomeTable
     if len(parts) == 1 and np.array_equal(parts[0][0], np.arange(n)):
         return first
     out = {}
-    for field in ARRAY_FIELDS:
+    for field in ARRAY_FIELDS + OPTIONAL_FIELDS:
         ref = getattr(first, field)
+        if ref is None:  # a field this kind of table does not have
+            continue
         arr = np.zeros((n,) + ref.shape[1:], ref.dtype)
         for rows, t in parts:
             arr[rows] = getattr(t, field)

@@ -12,10 +12,17 @@ real_skewer_outcomes.csv; for banana_unripe / banana_ripe the paper's robot
 figures (VS, TV, TA success at roll 0 on the isolated plate).
 
 With --force-weight w > 0 the insertion force is a second target: the median
-peak wrist-sensor force of VS (both rolls) on isolated items should lie
-within a factor of FORCE_BAND of ROBOT_FORCE (the robot config's per-food
-list) for the foods it names; outside the band the squared log distance to
-it, times w, is added to the food's loss (other foods: no force term).
+peak insertion force of VS (both rolls) on isolated items should lie within a
+factor of FORCE_BAND of ROBOT_FORCE (the robot config's per-food list) for the
+foods it names; outside the band the squared log distance to it, times w, is
+added to the food's loss (other foods: no force term). `--force-measure`
+says which force: "cut" (default), the tines' axial cutting resistance
+(`peak_axial_force`: what skewering the item takes, the wrist sensor's reading
+without the support's push), or "sensor", the peak wrist-sensor force norm.
+Under the until-touch controller the two differ: VS pushes 5 cm from the
+item's top, so on most items the tips reach the plate and the sensor's peak is
+the trip threshold (25 N) plus its overshoot whatever the food; under the
+position insertion the plate is not reached and the two nearly agree.
 --controller fits under a controller of configs/sim.py (the position
 insertion or the robot's until-touch one), and a state refuses to resume
 under another.
@@ -138,8 +145,8 @@ def shape_runner(mode: str, params: skewer.SimParams):
 def evaluate(cands, foods, library, args, key, runner, with_force=False):
     """Success rates [F, P, 3, 6] of candidate log-params cands [F, P, D].
 
-    With with_force also the median peak sensor force of VS on isolated items
-    [F, P] (N): returns (rates, force).
+    With with_force also the median peak insertion force (args.force_measure)
+    of VS on isolated items [F, P] (N): returns (rates, force).
     """
     num_f, num_p, _ = cands.shape
     n = args.instances
@@ -190,7 +197,10 @@ def evaluate(cands, foods, library, args, key, runner, with_force=False):
             jax.random.fold_in(key, 1), runner(int(shape)), sub, table.names,
             args.seeds, args.chunk, instance_ids=rows % per,
         )  # fmt: skip
-        force = np.linalg.norm(tab.haptic[:, :2, ..., :3], axis=-1).max(-1)
+        if args.force_measure == "cut":
+            force = tab.peak_axial_force[:, :2]
+        else:
+            force = np.linalg.norm(tab.haptic[:, :2, ..., :3], axis=-1).max(-1)
         return rows, outcomes.success_rate(tab), force  # [rows, 6], [rows, 2, S]
 
     for rows, r, f in outcomes.map_groups(one_class, np.unique(inst.shape)):
@@ -251,6 +261,11 @@ def main() -> None:
         default=0.0,
         help="weight of the insertion-force target (0: success rates only)",
     )
+    ap.add_argument(
+        "--force-measure", default="cut", choices=("cut", "sensor"),
+        help="the force target's force: the tines' cutting resistance or the "
+        "wrist sensor's norm (see the module docstring)",
+    )  # fmt: skip
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--state", default="calib/state.npz")
     ap.add_argument("--out", default="calib/foods_fit.json")
@@ -301,6 +316,12 @@ def main() -> None:
             raise ValueError(
                 f"{state_path} was fitted with --controller {saved_ctrl}; "
                 f"start a new --state for {args.controller}"
+            )
+        saved_force = str(s["force_measure"]) if "force_measure" in s else "sensor"
+        if saved_force != args.force_measure and args.force_weight > 0:
+            raise ValueError(
+                f"{state_path} was fitted with --force-measure {saved_force}; "
+                f"start a new --state for {args.force_measure}"
             )
         if args.reset_sigma:
             sigma = np.full_like(mean, args.sigma)
@@ -354,6 +375,7 @@ def main() -> None:
             params=np.array(fit),
             tip_resistance=np.array(args.tip_resistance),
             controller=np.array(args.controller),
+            force_measure=np.array(args.force_measure),
             vs_force=vs_force,
             mean=mean,
             sigma=sigma,

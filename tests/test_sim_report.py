@@ -4,8 +4,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from mjx_bite.analysis import fidelity
 from mjx_bite.constants import ROBOT_FORCE
-from mjx_bite.outcome_table import OutcomeTable, save_table
+from mjx_bite.outcome_table import OutcomeTable, load_table, save_table
 from tests.modules import REPO, load_module
 
 sim_report = load_module(REPO / "scripts/sim_report.py", "sim_report_script")
@@ -122,3 +123,44 @@ def test_peak_forces_of_isolated_rows_against_the_robot_list(real, tmp_path):
     assert "| food | robot list N | this table VS0 / VS90 N |" in text
     with pytest.raises(ValueError, match="skewer_outcomes.csv not found"):
         sim_report.report(tmp_path / "missing")
+
+
+def test_cut_force_and_trip_shares_and_their_report(real, tmp_path):
+    table = _table(["apple", "carrot"], [5.0, 5.0])
+    cut = np.zeros_like(table.peak_axial_force)
+    cut[0] = 11.0  # apple, isolated: every action, every seed
+    cut[1] = 99.0  # apple, wall: left out of the isolated median
+    tripped = np.zeros(cut.shape, bool)
+    tripped[0, 0] = True  # apple isolated VS0, both seeds
+    tripped[1, 0, 0] = True  # apple wall VS0, one seed
+    tripped[2, 5] = True  # carrot isolated TA90, both seeds ...
+    valid = table.valid.copy()
+    valid[2, 5, 1] = False  # ... one of them NaN: not counted
+    table = table._replace(peak_axial_force=cut, tripped=tripped, valid=valid)
+    forces = sim_report.peak_forces(table, "cut")
+    assert forces.loc["apple", "VS0"] == pytest.approx(11.0)
+    assert forces.loc["carrot", "VS0"] == 0.0
+    assert sim_report.peak_forces(table).loc["apple", "VS0"] == pytest.approx(5.0)
+    with pytest.raises(ValueError, match="force measure 'peak'"):
+        sim_report.peak_forces(table, "peak")
+    trips = fidelity.trip_shares(table)
+    assert trips.loc["apple", "VS0"] == pytest.approx(3 / 4)  # 3 of 4 attempts
+    assert trips.loc["apple", "TV0"] == 0.0
+    assert trips.loc["carrot", "TA90"] == pytest.approx(1 / 3)  # NaN seed left out
+    assert trips.loc["apple", "isolated, all actions"] == pytest.approx(2 / 12)
+    assert trips.loc["carrot", "isolated, all actions"] == pytest.approx(1 / 11)
+    assert fidelity.trip_shares(table._replace(tripped=None)) is None
+
+    # saved and loaded with the table; an old table without it loads as None
+    (tmp_path / "b").mkdir()
+    real.to_csv(tmp_path / "b" / "skewer_outcomes.csv", index=False)
+    save_table(tmp_path / "b" / "outcome_table.npz", table)
+    assert load_table(tmp_path / "b" / "outcome_table.npz").tripped.sum() == 5
+    _, text = sim_report.report(tmp_path / "b")
+    assert "## Share of attempts that tripped" in text
+    assert "| apple | 0.75 | 0.00 |" in text
+    assert "the tines' cutting resistance" in text
+    save_table(tmp_path / "b" / "outcome_table.npz", table._replace(tripped=None))
+    assert load_table(tmp_path / "b" / "outcome_table.npz").tripped is None
+    _, text = sim_report.report(tmp_path / "b")
+    assert "tripped" not in text

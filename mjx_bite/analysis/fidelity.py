@@ -117,18 +117,36 @@ def compare(sim: pd.DataFrame, real: pd.DataFrame) -> dict:
     return res
 
 
-def peak_forces(table) -> pd.DataFrame:
-    """Median peak sensor force norm (N) per food x action, isolated items.
+FORCE_MEASURES = {
+    "cut": "the tines' cutting resistance (peak_axial_force: what skewering "
+    "takes, the sensor's reading without the support's push)",
+    "sensor": "the wrist sensor's force norm (with the support's push: under "
+    "the until-touch controller, the trip threshold wherever the tips reach "
+    "the plate)",
+}
+
+
+def peak_forces(table, measure: str = "sensor") -> pd.DataFrame:
+    """Median peak force (N) per food x action, isolated items.
 
     Args:
       table: an outcome_table.OutcomeTable; its haptic trace [N, 6, S, 64, 6]
         holds the wrist sensor's force (first 3) as sample means.
+      measure: "sensor" (peak norm of the haptic force) or "cut" (the tines'
+        peak axial cutting force, peak_axial_force [N, 6, S]); FORCE_MEASURES.
 
     Returns:
       DataFrame [foods with isolated rows, ACTION_NAMES]: the median over
-      instances and seeds of each attempt's peak force norm.
+      instances and seeds of each attempt's peak force.
     """
-    peak = np.linalg.norm(table.haptic[..., :3], axis=-1).max(axis=-1)  # [N, 6, S]
+    if measure not in FORCE_MEASURES:
+        raise ValueError(
+            f"force measure {measure!r}: choose from {list(FORCE_MEASURES)}"
+        )
+    if measure == "cut":
+        peak = table.peak_axial_force  # [N, 6, S]
+    else:
+        peak = np.linalg.norm(table.haptic[..., :3], axis=-1).max(axis=-1)
     iso = table.background == BACKGROUNDS.index("isolated")
     out = {}
     for f, name in enumerate(table.food_names):
@@ -136,6 +154,33 @@ def peak_forces(table) -> pd.DataFrame:
         if rows.any():
             out[name] = np.median(peak[rows], axis=(0, 2))  # [6]
     return pd.DataFrame(out, index=list(ACTION_NAMES)).T
+
+
+def trip_shares(table) -> pd.DataFrame | None:
+    """Share of valid attempts whose insertion ended on a trip, food x action.
+
+    Args:
+      table: an OutcomeTable; its `tripped` [N, 6, S] (None: no controller
+        that trips, and the result is None).
+
+    Returns:
+      DataFrame [foods, ACTION_NAMES] pooled over backgrounds and seeds, with
+      the isolated items' share of each food in column "isolated, all actions".
+    """
+    if table.tripped is None:
+        return None
+    hit = table.tripped & table.valid
+    iso = table.background == BACKGROUNDS.index("isolated")
+    out = {}
+    for f, name in enumerate(table.food_names):
+        rows = table.food == f
+        if not rows.any():
+            continue
+        share = hit[rows].sum((0, 2)) / np.maximum(table.valid[rows].sum((0, 2)), 1)
+        sel = rows & iso
+        iso_share = hit[sel].sum() / max(int(table.valid[sel].sum()), 1)
+        out[name] = list(share) + [iso_share]
+    return pd.DataFrame(out, index=[*ACTION_NAMES, "isolated, all actions"]).T
 
 
 def comparison_table(base: dict, new: dict, names=("baseline", "new")) -> str:
@@ -308,19 +353,27 @@ def report(sim_dir: pathlib.Path, baseline: pathlib.Path | None = None):
     sim_dir = pathlib.Path(sim_dir)
     res = compare(_outcomes_csv(sim_dir), real)
     text = markdown(res)
-    forces = {}
+    tables = {}
     if baseline is not None:
         baseline = pathlib.Path(baseline)
         base = compare(_outcomes_csv(baseline), real)
         text += "\n## Baseline vs this table (same instances and noise keys)\n\n"
         text += comparison_table(base, res, ("baseline", "this table"))
         if (baseline / "outcome_table.npz").exists():
-            forces["baseline"] = peak_forces(load_table(baseline / "outcome_table.npz"))
+            tables["baseline"] = load_table(baseline / "outcome_table.npz")
     if (sim_dir / "outcome_table.npz").exists():
-        forces["this table"] = peak_forces(load_table(sim_dir / "outcome_table.npz"))
-    if forces:
-        text += "\n## Median peak sensor force of VS, isolated items\n\n"
+        tables["this table"] = load_table(sim_dir / "outcome_table.npz")
+    for measure, what in FORCE_MEASURES.items() if tables else ():
+        forces = {n: peak_forces(t, measure) for n, t in tables.items()}
+        text += f"\n## Median peak force of VS, isolated items: {what}\n\n"
         text += force_table(forces)
+    trips = trip_shares(tables["this table"]) if "this table" in tables else None
+    if trips is not None:
+        text += "\n## Share of attempts that tripped (this table)\n\n"
+        text += "| food | " + " | ".join(trips.columns) + " |\n"
+        text += "|---" * (len(trips.columns) + 1) + "|\n"
+        for food, row in trips.iterrows():
+            text += f"| {food} | " + " | ".join(f"{v:.2f}" for v in row) + " |\n"
     return res, text
 
 
