@@ -220,6 +220,28 @@ def force_loss(force, foods) -> np.ndarray:
     return np.nan_to_num(np.maximum(dist, 0.0) ** 2, nan=0.0)
 
 
+CUTTING = ("pen_pressure", "shaft_shear")  # the axial cutting force is ~ linear in both
+
+
+def force_start(mean, foods, library, args, runner, lo, hi) -> np.ndarray:
+    """[F, D] log-params: the foods of ROBOT_FORCE with CUTTING scaled so that
+    the library's median VS cutting force on isolated items (one evaluation of
+    the mean, the run's instances) meets the robot's listed force; why: the
+    search's steps of sigma in log space would take many generations to cover
+    the factors of 2-25 between the model's forces and the robot's."""
+    key = jax.random.key(args.seed + 10_000)  # not a generation's key
+    _, force = evaluate(mean[:, None], foods, library, args, key, runner, True)
+    target = np.array([ROBOT_FORCE.get(f, np.nan) for f in foods])
+    ratio = np.where(np.isfinite(target), target / np.maximum(force[:, 0], 1e-3), 1.0)
+    cols = np.isin(PARAMS, CUTTING)
+    out = mean.copy()
+    out[:, cols] = np.clip(mean[:, cols] + np.log(ratio)[:, None], lo[cols], hi[cols])
+    for f, r, got in zip(foods, ratio, force[:, 0]):
+        if r != 1.0:
+            print(f"force start: {f} VS cutting force {got:.2f} N, x{r:.2f}")
+    return out
+
+
 def loss(rates, tgt, weight) -> np.ndarray:
     """Trial-weighted mean squared error [F, P]."""
     w = weight[:, None]
@@ -265,6 +287,12 @@ def main() -> None:
         "--force-measure", default="cut", choices=("cut", "sensor"),
         help="the force target's force: the tines' cutting resistance or the "
         "wrist sensor's norm (see the module docstring)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--force-start", action="store_true",
+        help="a new state starts each food of the robot's force list with its "
+        "cutting parameters (pen_pressure, shaft_shear) scaled by the ratio of "
+        "the listed force to the library's measured one",
     )  # fmt: skip
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--state", default="calib/state.npz")
@@ -333,6 +361,8 @@ def main() -> None:
         mean_loss = np.full(len(foods), np.inf)
     if args.force_weight < 0:
         raise ValueError(f"--force-weight {args.force_weight} must be >= 0")
+    if args.force_start and args.force_measure != "cut":
+        raise ValueError("--force-start scales the cutting force: --force-measure cut")
     sim_params = skewer.SimParams(
         backgrounds=scene_lib.background_arrays(),
         tip_resistance=args.tip_resistance,
@@ -340,6 +370,8 @@ def main() -> None:
     )
     runner = shape_runner(args.mode, sim_params)
 
+    if args.force_start and gen == 0:
+        mean = force_start(mean, foods, library, args, runner, lo, hi)
     mu = max(1, (args.population - 1) // 2)  # of the population - 1 sampled draws
     w = np.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
     w /= w.sum()
