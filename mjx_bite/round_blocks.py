@@ -77,21 +77,35 @@ def scan_rounds(
         c, out = jax.lax.scan(body, c, xb)
         return c, _merge_leading(out)
 
-    def period(c: Any, xp: Any) -> tuple[Any, Any]:  # xp [k, block, ...]
+    # When the call ends on a restore, the last one runs after the scan, where
+    # XLA drops it if nothing reads the final carry (make_run returns metrics
+    # only); inside the scan it is skipped by a cond on the scan's own counter,
+    # the same for every learner, so vmap keeps it a cond (one branch runs).
+    ends_on_restore = periods > 0 and not rem and not tail
+
+    def period(c: Any, xp: Any) -> tuple[Any, Any]:  # xp ([k, block, ...], [])
+        xp, index = xp
         outs = []
         if k > 1:
             c, out = refreshed_blocks(c, jax.tree.map(lambda v: v[: k - 1], xp))
             outs.append(out)
         c, out = jax.lax.scan(one_round, c, jax.tree.map(lambda v: v[k - 1], xp))
         outs.append(out)
-        return restore(c), _concat(outs)
+        if ends_on_restore:
+            c = jax.lax.cond(index < periods - 1, restore, lambda c: c, c)
+        else:
+            c = restore(c)
+        return c, _concat(outs)
 
     outs, start = [], 0
     if periods:
         span = periods * k * block
-        carry, out = jax.lax.scan(period, carry, cut(0, span, periods, k, block))
+        xp = (cut(0, span, periods, k, block), jnp.arange(periods, dtype=jnp.int32))
+        carry, out = jax.lax.scan(period, carry, xp)
         outs.append(_merge_leading(out))
         start = span
+        if ends_on_restore:
+            carry = restore(carry)
     if rem:
         span = rem * block
         carry, out = refreshed_blocks(carry, cut(start, start + span, rem, block))

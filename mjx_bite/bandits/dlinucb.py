@@ -81,9 +81,12 @@ from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
 EXACT = jax.lax.Precision.HIGHEST  # small products; never TF32 on the statistics
 UPDATE_FORMS = ("auto", "set", "deferred")
 # "auto" defers from this augmented width d' up. Learner-steps/s x LinUCB's on the
-# 2-core CPU (same run, L = 256, T = 64): set 0.62x, deferred 0.51x at d = 32;
-# set 0.42x, deferred 0.69x at d = 128 (the switch lies between the two widths).
-DEFER_FROM_WIDTH = 64
+# 2-core CPU, T = 512 (refreshes and a restore live), interleaved in one process:
+# set 0.50x, deferred 0.32x at d = 32 (L = 256); set 0.54x, deferred 0.47x at
+# d = 128 (L = 64); set 0.43x, deferred 0.42x at d = 256 (L = 16). The deferred
+# form's rounds are the cheaper ones (at d = 128 about 0.65x LinUCB's time), but
+# its flush contracts every slot with every arm's mask (K R d'^2 per matrix).
+DEFER_FROM_WIDTH = 256
 
 
 class Pending(NamedTuple):
@@ -129,9 +132,16 @@ def cov_update(
       [d', d'] M - c (u m^T + m u^T) + c^2 (1 + x.m) u u^T, exactly symmetric
       (u_i m_j + m_i u_j is the same float sum as u_j m_i + m_j u_i).
     """
+    return cov_arm + cov_correction(u, m, x, scale)
+
+
+def cov_correction(
+    u: jax.Array, m: jax.Array, x: jax.Array, scale: jax.Array
+) -> jax.Array:
+    """M' - M [d', d'] (`cov_update`'s step): it needs no block of M itself."""
     cross = jnp.outer(u, m)
     fresh = (scale * scale * (1.0 + jnp.dot(x, m))) * jnp.outer(u, u)
-    return cov_arm - scale * (cross + cross.T) + fresh
+    return fresh - scale * (cross + cross.T)
 
 
 def empty(slots: int, width: int) -> Pending:
@@ -330,13 +340,12 @@ def make_dlinucb(
             steps=steps,
         )
         if not is_deferred:
-            a_arm = state.a_inv[action] + ridge.rank_one_correction(u, x, weight)
-            cov_arm = jnp.where(
-                discounted, cov_update(state.cov[action], u, m, x, scale), a_arm
-            )  # at gamma = 1, W~ = W: M stays P bitwise
-            return new._replace(
-                a_inv=state.a_inv.at[action].set(a_arm),
-                cov=state.cov.at[action].set(cov_arm),
+            # added in place: the steps need u, m and x only, not the old blocks
+            a_step = ridge.rank_one_correction(u, x, weight)
+            cov_step = jnp.where(discounted, cov_correction(u, m, x, scale), a_step)
+            return new._replace(  # at gamma = 1, W~ = W: M stays P bitwise
+                a_inv=state.a_inv.at[action].add(a_step),
+                cov=state.cov.at[action].add(cov_step),
             )
         # B steps without a refresh: the extra one poisons the scores (NaN)
         # instead of dropping a step silently
