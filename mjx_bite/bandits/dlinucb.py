@@ -77,6 +77,7 @@ import jax.numpy as jnp
 
 from mjx_bite.bandits import discount, ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
+from mjx_bite.bandits.pending_steps import Pending, empty, flush, now_products
 
 EXACT = jax.lax.Precision.HIGHEST  # small products; never TF32 on the statistics
 UPDATE_FORMS = ("auto", "set", "deferred")
@@ -87,20 +88,6 @@ UPDATE_FORMS = ("auto", "set", "deferred")
 # form's rounds are the cheaper ones (at d = 128 about 0.65x LinUCB's time), but
 # its flush contracts every slot with every arm's mask (K R d'^2 per matrix).
 DEFER_FROM_WIDTH = 256
-
-
-class Pending(NamedTuple):
-    """The block's rank-1 steps, not yet applied to P_0 and M_0 (R slots).
-
-    Slot j holds round j since the last refresh (the state's `filled` slots are
-    in use; unused slots are zero, so they add nothing).
-    """
-
-    u: jax.Array  # [R, d'] float32 u_j = P_j x_j (P before step j)
-    m: jax.Array  # [R, d'] float32 m_j = M_j x_j
-    scale: jax.Array  # [R] float32 c_j = w_j / (1 + w_j x_j.u_j)
-    fresh: jax.Array  # [R] float32 c_j^2 (1 + x_j.m_j)
-    arm: jax.Array  # [R] int32 the arm of step j
 
 
 class DLinUCBState(NamedTuple):
@@ -116,88 +103,25 @@ class DLinUCBState(NamedTuple):
     filled: jax.Array  # [] int32 slots of `pending` in use (0 in the set form)
 
 
-def cov_update(
-    cov_arm: jax.Array, u: jax.Array, m: jax.Array, x: jax.Array, scale: jax.Array
+def cov_correction(
+    u: jax.Array, m: jax.Array, x: jax.Array, scale: jax.Array
 ) -> jax.Array:
-    """M' = P' W~' P' of one arm after the rank-1 step (weights w and w^2).
+    """M' - M [d', d'] of the played arm after the rank-1 step (weights w, w^2).
 
     Args:
-      cov_arm: [d', d'] M of the played arm.
       u: [d'] P x.
       m: [d'] M x.
       x: [d'] context.
       scale: [] c = w / (1 + w x.u).
 
     Returns:
-      [d', d'] M - c (u m^T + m u^T) + c^2 (1 + x.m) u u^T, exactly symmetric
-      (u_i m_j + m_i u_j is the same float sum as u_j m_i + m_j u_i).
+      [d', d'] c^2 (1 + x.m) u u^T - c (u m^T + m u^T), exactly symmetric
+      (u_i m_j + m_i u_j is the same float sum as u_j m_i + m_j u_i); it needs
+      no block of M, so the set form adds it in place.
     """
-    return cov_arm + cov_correction(u, m, x, scale)
-
-
-def cov_correction(
-    u: jax.Array, m: jax.Array, x: jax.Array, scale: jax.Array
-) -> jax.Array:
-    """M' - M [d', d'] (`cov_update`'s step): it needs no block of M itself."""
     cross = jnp.outer(u, m)
     fresh = (scale * scale * (1.0 + jnp.dot(x, m))) * jnp.outer(u, u)
     return fresh - scale * (cross + cross.T)
-
-
-def empty(slots: int, width: int) -> Pending:
-    """A buffer of R = ``slots`` steps of width d', all zero."""
-    zeros = jnp.zeros((slots,), jnp.float32)
-    rows = jnp.zeros((slots, width), jnp.float32)
-    return Pending(rows, rows, zeros, zeros, jnp.zeros((slots,), jnp.int32))
-
-
-def _owners(pending: Pending, num_arms: int) -> jax.Array:
-    """[R, K] one-hot arm of each slot."""
-    return jax.nn.one_hot(pending.arm, num_arms, dtype=jnp.float32)
-
-
-def now_products(
-    state: DLinUCBState, x: jax.Array
-) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """The deferred form's products at context x [d'].
-
-    M_now x = M_0 x + sum over the block's steps j of arm a of
-    (c_j^2 (1 + q_j) (u_j.x) - c_j (m_j.x)) u_j - c_j (u_j.x) m_j, and
-    P_now x = P_0 x - sum_j c_j (u_j.x) u_j over the steps of that arm.
-
-    Returns:
-      (M_now x [K, d'] for every arm, c_j (u_j.x) [R], u_j.x [R]).
-    """
-    pending = state.pending
-    num_arms = state.cov.shape[0]
-    ux = jnp.dot(pending.u, x, precision=EXACT)  # [R]
-    mx = jnp.dot(pending.m, x, precision=EXACT)
-    on_u = pending.fresh * ux - pending.scale * mx  # [R]
-    on_m = pending.scale * ux
-    # each slot's row summed into its arm's (R d' work, not K R d')
-    rows = on_u[:, None] * pending.u - on_m[:, None] * pending.m  # [R, d']
-    stale = jnp.einsum("kij,j->ki", state.cov, x)  # the one pass over [K, d', d']
-    m_now = stale + jax.ops.segment_sum(rows, pending.arm, num_arms)
-    return m_now, on_m, ux
-
-
-def flush(state: DLinUCBState) -> tuple[jax.Array, jax.Array]:
-    """(P_now, M_now) [K, d', d']: the block's steps applied in bulk.
-
-    P_now = P_0 - sum_j c_j u_j u_j^T and M_now = M_0 + H + H^T with
-    H = sum_j u_j (c_j^2 (1 + q_j) / 2 u_j - c_j m_j)^T, per arm: two batched
-    products of [d', R] by [R, d'] per arm (both results exactly symmetrised).
-    """
-    pending = state.pending
-    owners = _owners(pending, state.cov.shape[0])
-    half = 0.5 * pending.fresh[:, None] * pending.u - pending.scale[:, None] * pending.m
-    a_inv = state.a_inv - jnp.einsum(
-        "rk,ri,rj->kij", owners * pending.scale[:, None], pending.u, pending.u,
-        precision=EXACT,
-    )  # fmt: skip
-    lift = jnp.einsum("rk,ri,rj->kij", owners, pending.u, half, precision=EXACT)
-    cov = state.cov + (lift + jnp.swapaxes(lift, 1, 2))
-    return 0.5 * (a_inv + jnp.swapaxes(a_inv, 1, 2)), cov
 
 
 def replenished(
@@ -288,7 +212,7 @@ def make_dlinucb(
     def _products(state: DLinUCBState, x: jax.Array) -> tuple[jax.Array, jax.Array]:
         """(M_now x [K, d'], the buffer's coefficients on u_j for P_now x [R])."""
         if is_deferred:
-            m_now, on_m, _ = now_products(state, x)
+            m_now, on_m, _ = now_products(state.cov, state.pending, x)
             return m_now, on_m
         return jnp.einsum("kij,j->ki", state.cov, x), jnp.zeros((0,), jnp.float32)
 
@@ -366,7 +290,9 @@ def make_dlinucb(
     def refresh(state: DLinUCBState, hp: Hyper) -> DLinUCBState:
         """Applies the buffer (deferred form) and re-derives theta = P B."""
         del hp  # the frame stays: nothing is discounted or replenished here
-        a_now, cov_now = flush(state) if is_deferred else (state.a_inv, state.cov)
+        a_now, cov_now = (state.a_inv, state.cov)
+        if is_deferred:
+            a_now, cov_now = flush(state.a_inv, state.cov, state.pending)
         return state._replace(
             a_inv=a_now,
             cov=cov_now,
