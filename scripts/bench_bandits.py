@@ -9,8 +9,11 @@ Refreshes and restores run as the runner schedules them (mjx_bite/round_blocks.p
 a refresh after every block of min(refresh_every, max_refresh_every) rounds (64
 for the deferred forms) and, for the discounted learners, a restore instead every
 restore_every rounds (bandits.discount.restore_every_for(gamma): 256 at the
-table's gamma = 0.98). Every block end inside the call's scan runs, so T = 512
-(the default, a multiple of 256) times them at their real rate.
+table's gamma = 0.98). Every block end inside the call's scan runs except a
+restore after the last round, whose result nothing reads (XLA drops it), so
+T = 512 (the default) times one restore per 512 rounds, and a call of T = 256 n
+rounds n - 1 of them: the rate of a long run lies below the table's (T = 1024
+times 3 of its 4).
 
     PYTHONPATH=. python scripts/bench_bandits.py --out results/bench
 """
@@ -71,7 +74,7 @@ def parse(argv: list[str]) -> argparse.Namespace:
         "--steps",
         type=int,
         default=512,
-        help="rounds T (a multiple of 256, so restores run at their real rate)",
+        help="rounds T (a multiple of 256: T / 256 - 1 restores run)",
     )
     p.add_argument(
         "--budget-gb", type=float,
@@ -219,11 +222,14 @@ def interleaved_ratios(args: argparse.Namespace) -> tuple[list[str], dict]:
         return [], {}
     lines = [
         "",
-        f"Interleaved (fastest of {args.ratio_rounds} calls each, taken in turn):",
+        f"Interleaved (fastest of {args.ratio_rounds} calls each, taken in turn; "
+        "CPU: the process's CPU seconds per call, all its threads, which other "
+        "programs' load on a shared machine moves less than wall time):",
         "",
         "| d | L | " + " | ".join(f"{n} s/call" for n in ["linucb", *names])
-        + " | " + " | ".join(f"{n} x LinUCB" for n in names) + " |",
-        "|---:|---:|" + "---:|" * (1 + 2 * len(names)),
+        + " | " + " | ".join(f"{n} x LinUCB" for n in names)
+        + " | " + " | ".join(f"{n} x LinUCB (CPU)" for n in names) + " |",
+        "|---:|---:|" + "---:|" * (1 + 3 * len(names)),
     ]  # fmt: skip
     ratios = {}
     for dim in dims:
@@ -238,15 +244,20 @@ def interleaved_ratios(args: argparse.Namespace) -> tuple[list[str], dict]:
             if "linucb" not in calls:
                 continue
             best = {name: float("inf") for name in calls}
+            cpu = dict(best)
             for _ in range(args.ratio_rounds):
                 for name, call in calls.items():
-                    tick = time.perf_counter()
+                    tick, cpu_tick = time.perf_counter(), time.process_time()
                     call()
                     best[name] = min(best[name], time.perf_counter() - tick)
+                    cpu[name] = min(cpu[name], time.process_time() - cpu_tick)
             cell = {n: best["linucb"] / best[n] for n in names if n in best}
             ratios.update({(n, dim, num): r for n, r in cell.items()})
             timed = [f"{best[n]:.4f}" if n in best else "" for n in ["linucb", *names]]
             shown = [f"{cell[n]:.2f}" if n in cell else "" for n in names]
+            shown += [
+                f"{cpu['linucb'] / cpu[n]:.2f}" if n in cpu else "" for n in names
+            ]
             lines.append(f"| {dim} | {num} | " + " | ".join(timed + shown) + " |")
             print(lines[-1], flush=True)
     return lines, ratios
