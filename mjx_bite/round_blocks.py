@@ -10,6 +10,10 @@ restore costs O(K d'^3) while a refresh costs O(K d'^2 R).
 
     period = (k - 1) blocks + refresh each, 1 block + restore
     T = periods * k * block + rem blocks (refresh each) + tail rounds (neither)
+
+A call that ends on a restore runs that last one after the scan (a cond on the
+scan's counter, which no learner's state decides, skips it inside), so that XLA
+drops it when nothing reads the final state, as `run.make_run`'s metrics don't.
 """
 
 from __future__ import annotations

@@ -29,11 +29,13 @@ W~. With u = P x, c = w / (1 + w x.u), m = M x and q = x.m, the round is
 
 Cost per round: `select` reads M and theta (one [K, d', d'] pass, as LinUCB's
 reads A^-1: width x^T M_a x, mean theta_a.x). `update` (its m = M_a x is select's
-product again) reads P of the played arm for u; update_form "set" then rewrites
-that arm's P and M, "deferred" writes only a slot of a buffer (u, m, c, c^2 (1 +
-q), arm) that `select` and `update` read in O(R d') and `refresh` applies in
-bulk before it replenishes. Memory per learner: K (2 d'^2 + 2 d') float32 (P,
-M, theta, B) plus K + 1 int32 (counts, j); the deferred form R (2 d' + 3) more.
+product again) reads P of the played arm for u; update_form "set" then adds
+the rank-1 and rank-2 steps to that arm's P and M in place (they need u, m and
+x, not the old blocks), "deferred" writes only a slot of a buffer (u, m, c,
+c^2 (1 + q), arm; pending_steps.py) that `select` and `update` read in O(R d')
+and `refresh` applies in bulk before it replenishes. Memory per learner:
+K (2 d'^2 + 2 d') float32 (P, M, theta, B) plus K + 1 int32 (counts, j); the
+deferred form R (2 d' + 3) more.
 
 The refresh moves the frame to now and replenishes the regulariser to reg
 (W <- g W + reg (1 - g) I, W~ <- g^2 W~ + reg (1 - g^2) I with g = gamma^j; reg_t
@@ -173,7 +175,7 @@ def make_dlinucb(
       flush_every: B, the deferred form's buffer (the most rounds between
         refreshes, which apply it: the runner's cap); min(B, R) slots.
       update_form: how a step reaches P and M (the same learner up to float32
-        rounding). "set" rewrites the played arm's P and M every round; at
+        rounding). "set" adds each step to the played arm's P and M; at
         gamma = 1 it makes LinUCB's decisions bitwise. "deferred" leaves P_0
         and M_0 as they were at the refresh and keeps the block's steps in a
         buffer of R slots that `select` and `update` account for exactly, and
