@@ -337,7 +337,8 @@ def main(argv: list[str]) -> None:
         f"- K = {K}, hyper {HYPER}, T = {args.steps} rounds per call, peak budget "
         f"{args.budget_gb:.3g} GB; the runner's refreshes (every 64 rounds in the "
         "deferred forms) and the discounted learners' restores (every "
-        f"{bandits.discount.restore_every_for(HYPER['gamma'])} rounds) all run; "
+        f"{bandits.discount.restore_every_for(HYPER['gamma'])} rounds) all run "
+        "but a restore after the last round, whose result nothing reads; "
         f"`scripts/bench_bandits.py {' '.join(argv)}`",
         "- learner-steps/s = L * T / (median seconds per call), compile excluded; "
         "NumPy: float64 reference, one learner after another; GB/s (LinUCB): "
