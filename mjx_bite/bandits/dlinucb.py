@@ -84,11 +84,12 @@ from mjx_bite.bandits.pending_steps import Pending, empty, flush, now_products
 EXACT = jax.lax.Precision.HIGHEST  # small products; never TF32 on the statistics
 UPDATE_FORMS = ("auto", "set", "deferred")
 # "auto" defers from this augmented width d' up. Learner-steps/s x LinUCB's on the
-# 2-core CPU, T = 512 (refreshes and a restore live), interleaved in one process:
+# 2-core CPU, T = 512 (refreshes and restores live), interleaved in one process:
 # set 0.50x, deferred 0.32x at d = 32 (L = 256); set 0.54x, deferred 0.47x at
-# d = 128 (L = 64); set 0.43x, deferred 0.42x at d = 256 (L = 16). The deferred
-# form's rounds are the cheaper ones (at d = 128 about 0.65x LinUCB's time), but
-# its flush contracts every slot with every arm's mask (K R d'^2 per matrix).
+# d = 128 (L = 64, CPU s); set 0.43x, deferred 0.42x at d = 256 (L = 16, CPU s)
+# (docs/drift_learners.md). The deferred form's rounds are the cheaper ones (at
+# d = 128 about 0.65x LinUCB's time), but its flush contracts every slot with
+# every arm's mask (K R d'^2 per matrix) every 64 rounds.
 DEFER_FROM_WIDTH = 256
 
 
