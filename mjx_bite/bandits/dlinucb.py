@@ -29,11 +29,13 @@ W~. With u = P x, c = w / (1 + w x.u), m = M x and q = x.m, the round is
 
 Cost per round: `select` reads M and theta (one [K, d', d'] pass, as LinUCB's
 reads A^-1: width x^T M_a x, mean theta_a.x). `update` (its m = M_a x is select's
-product again) reads P of the played arm for u; update_form "set" then rewrites
-that arm's P and M, "deferred" writes only a slot of a buffer (u, m, c, c^2 (1 +
-q), arm) that `select` and `update` read in O(R d') and `refresh` applies in
-bulk before it replenishes. Memory per learner: K (2 d'^2 + 2 d') float32 (P,
-M, theta, B) plus K + 1 int32 (counts, j); the deferred form R (2 d' + 3) more.
+product again) reads P of the played arm for u; update_form "set" then adds
+the rank-1 and rank-2 steps to that arm's P and M in place (they need u, m and
+x, not the old blocks), "deferred" writes only a slot of a buffer (u, m, c,
+c^2 (1 + q), arm; pending_steps.py) that `select` and `update` read in O(R d')
+and `refresh` applies in bulk before it replenishes. Memory per learner:
+K (2 d'^2 + 2 d') float32 (P, M, theta, B) plus K + 1 int32 (counts, j); the
+deferred form R (2 d' + 3) more.
 
 The refresh moves the frame to now and replenishes the regulariser to reg
 (W <- g W + reg (1 - g) I, W~ <- g^2 W~ + reg (1 - g^2) I with g = gamma^j; reg_t
@@ -77,27 +79,18 @@ import jax.numpy as jnp
 
 from mjx_bite.bandits import discount, ridge
 from mjx_bite.bandits.base import Bandit, Hyper, Prior, augment
+from mjx_bite.bandits.pending_steps import Pending, empty, flush, now_products
 
 EXACT = jax.lax.Precision.HIGHEST  # small products; never TF32 on the statistics
 UPDATE_FORMS = ("auto", "set", "deferred")
 # "auto" defers from this augmented width d' up. Learner-steps/s x LinUCB's on the
-# 2-core CPU (same run, L = 256, T = 64): set 0.62x, deferred 0.51x at d = 32;
-# set 0.42x, deferred 0.69x at d = 128 (the switch lies between the two widths).
-DEFER_FROM_WIDTH = 64
-
-
-class Pending(NamedTuple):
-    """The block's rank-1 steps, not yet applied to P_0 and M_0 (R slots).
-
-    Slot j holds round j since the last refresh (the state's `filled` slots are
-    in use; unused slots are zero, so they add nothing).
-    """
-
-    u: jax.Array  # [R, d'] float32 u_j = P_j x_j (P before step j)
-    m: jax.Array  # [R, d'] float32 m_j = M_j x_j
-    scale: jax.Array  # [R] float32 c_j = w_j / (1 + w_j x_j.u_j)
-    fresh: jax.Array  # [R] float32 c_j^2 (1 + x_j.m_j)
-    arm: jax.Array  # [R] int32 the arm of step j
+# 2-core CPU, T = 512 (refreshes and restores live), interleaved in one process:
+# set 0.50x, deferred 0.32x at d = 32 (L = 256); set 0.54x, deferred 0.47x at
+# d = 128 (L = 64, CPU s); set 0.43x, deferred 0.42x at d = 256 (L = 16, CPU s)
+# (docs/drift_learners.md). The deferred form's rounds are the cheaper ones (at
+# d = 128 about 0.65x LinUCB's time), but its flush contracts every slot with
+# every arm's mask (K R d'^2 per matrix) every 64 rounds.
+DEFER_FROM_WIDTH = 256
 
 
 class DLinUCBState(NamedTuple):
@@ -113,81 +106,25 @@ class DLinUCBState(NamedTuple):
     filled: jax.Array  # [] int32 slots of `pending` in use (0 in the set form)
 
 
-def cov_update(
-    cov_arm: jax.Array, u: jax.Array, m: jax.Array, x: jax.Array, scale: jax.Array
+def cov_correction(
+    u: jax.Array, m: jax.Array, x: jax.Array, scale: jax.Array
 ) -> jax.Array:
-    """M' = P' W~' P' of one arm after the rank-1 step (weights w and w^2).
+    """M' - M [d', d'] of the played arm after the rank-1 step (weights w, w^2).
 
     Args:
-      cov_arm: [d', d'] M of the played arm.
       u: [d'] P x.
       m: [d'] M x.
       x: [d'] context.
       scale: [] c = w / (1 + w x.u).
 
     Returns:
-      [d', d'] M - c (u m^T + m u^T) + c^2 (1 + x.m) u u^T, exactly symmetric
-      (u_i m_j + m_i u_j is the same float sum as u_j m_i + m_j u_i).
+      [d', d'] c^2 (1 + x.m) u u^T - c (u m^T + m u^T), exactly symmetric
+      (u_i m_j + m_i u_j is the same float sum as u_j m_i + m_j u_i); it needs
+      no block of M, so the set form adds it in place.
     """
     cross = jnp.outer(u, m)
     fresh = (scale * scale * (1.0 + jnp.dot(x, m))) * jnp.outer(u, u)
-    return cov_arm - scale * (cross + cross.T) + fresh
-
-
-def empty(slots: int, width: int) -> Pending:
-    """A buffer of R = ``slots`` steps of width d', all zero."""
-    zeros = jnp.zeros((slots,), jnp.float32)
-    rows = jnp.zeros((slots, width), jnp.float32)
-    return Pending(rows, rows, zeros, zeros, jnp.zeros((slots,), jnp.int32))
-
-
-def _owners(pending: Pending, num_arms: int) -> jax.Array:
-    """[R, K] one-hot arm of each slot."""
-    return jax.nn.one_hot(pending.arm, num_arms, dtype=jnp.float32)
-
-
-def now_products(
-    state: DLinUCBState, x: jax.Array
-) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """The deferred form's products at context x [d'].
-
-    M_now x = M_0 x + sum over the block's steps j of arm a of
-    (c_j^2 (1 + q_j) (u_j.x) - c_j (m_j.x)) u_j - c_j (u_j.x) m_j, and
-    P_now x = P_0 x - sum_j c_j (u_j.x) u_j over the steps of that arm.
-
-    Returns:
-      (M_now x [K, d'] for every arm, c_j (u_j.x) [R], u_j.x [R]).
-    """
-    pending = state.pending
-    num_arms = state.cov.shape[0]
-    ux = jnp.dot(pending.u, x, precision=EXACT)  # [R]
-    mx = jnp.dot(pending.m, x, precision=EXACT)
-    on_u = pending.fresh * ux - pending.scale * mx  # [R]
-    on_m = pending.scale * ux
-    # each slot's row summed into its arm's (R d' work, not K R d')
-    rows = on_u[:, None] * pending.u - on_m[:, None] * pending.m  # [R, d']
-    stale = jnp.einsum("kij,j->ki", state.cov, x)  # the one pass over [K, d', d']
-    m_now = stale + jax.ops.segment_sum(rows, pending.arm, num_arms)
-    return m_now, on_m, ux
-
-
-def flush(state: DLinUCBState) -> tuple[jax.Array, jax.Array]:
-    """(P_now, M_now) [K, d', d']: the block's steps applied in bulk.
-
-    P_now = P_0 - sum_j c_j u_j u_j^T and M_now = M_0 + H + H^T with
-    H = sum_j u_j (c_j^2 (1 + q_j) / 2 u_j - c_j m_j)^T, per arm: two batched
-    products of [d', R] by [R, d'] per arm (both results exactly symmetrised).
-    """
-    pending = state.pending
-    owners = _owners(pending, state.cov.shape[0])
-    half = 0.5 * pending.fresh[:, None] * pending.u - pending.scale[:, None] * pending.m
-    a_inv = state.a_inv - jnp.einsum(
-        "rk,ri,rj->kij", owners * pending.scale[:, None], pending.u, pending.u,
-        precision=EXACT,
-    )  # fmt: skip
-    lift = jnp.einsum("rk,ri,rj->kij", owners, pending.u, half, precision=EXACT)
-    cov = state.cov + (lift + jnp.swapaxes(lift, 1, 2))
-    return 0.5 * (a_inv + jnp.swapaxes(a_inv, 1, 2)), cov
+    return fresh - scale * (cross + cross.T)
 
 
 def replenished(
@@ -239,7 +176,7 @@ def make_dlinucb(
       flush_every: B, the deferred form's buffer (the most rounds between
         refreshes, which apply it: the runner's cap); min(B, R) slots.
       update_form: how a step reaches P and M (the same learner up to float32
-        rounding). "set" rewrites the played arm's P and M every round; at
+        rounding). "set" adds each step to the played arm's P and M; at
         gamma = 1 it makes LinUCB's decisions bitwise. "deferred" leaves P_0
         and M_0 as they were at the refresh and keeps the block's steps in a
         buffer of R slots that `select` and `update` account for exactly, and
@@ -278,7 +215,7 @@ def make_dlinucb(
     def _products(state: DLinUCBState, x: jax.Array) -> tuple[jax.Array, jax.Array]:
         """(M_now x [K, d'], the buffer's coefficients on u_j for P_now x [R])."""
         if is_deferred:
-            m_now, on_m, _ = now_products(state, x)
+            m_now, on_m, _ = now_products(state.cov, state.pending, x)
             return m_now, on_m
         return jnp.einsum("kij,j->ki", state.cov, x), jnp.zeros((0,), jnp.float32)
 
@@ -330,13 +267,12 @@ def make_dlinucb(
             steps=steps,
         )
         if not is_deferred:
-            a_arm = state.a_inv[action] + ridge.rank_one_correction(u, x, weight)
-            cov_arm = jnp.where(
-                discounted, cov_update(state.cov[action], u, m, x, scale), a_arm
-            )  # at gamma = 1, W~ = W: M stays P bitwise
-            return new._replace(
-                a_inv=state.a_inv.at[action].set(a_arm),
-                cov=state.cov.at[action].set(cov_arm),
+            # added in place: the steps need u, m and x only, not the old blocks
+            a_step = ridge.rank_one_correction(u, x, weight)
+            cov_step = jnp.where(discounted, cov_correction(u, m, x, scale), a_step)
+            return new._replace(  # at gamma = 1, W~ = W: M stays P bitwise
+                a_inv=state.a_inv.at[action].add(a_step),
+                cov=state.cov.at[action].add(cov_step),
             )
         # B steps without a refresh: the extra one poisons the scores (NaN)
         # instead of dropping a step silently
@@ -357,7 +293,9 @@ def make_dlinucb(
     def refresh(state: DLinUCBState, hp: Hyper) -> DLinUCBState:
         """Applies the buffer (deferred form) and re-derives theta = P B."""
         del hp  # the frame stays: nothing is discounted or replenished here
-        a_now, cov_now = flush(state) if is_deferred else (state.a_inv, state.cov)
+        a_now, cov_now = (state.a_inv, state.cov)
+        if is_deferred:
+            a_now, cov_now = flush(state.a_inv, state.cov, state.pending)
         return state._replace(
             a_inv=a_now,
             cov=cov_now,
