@@ -71,8 +71,18 @@ class Clock:
         setattr(module, name, timed)
 
 
-def synthetic_inputs(instances: int, seeds: int, dim: int, views: int, seed: int):
-    """(OutcomeTable, ContextTable): every food x background x `instances` rows."""
+def synthetic_inputs(
+    instances: int,
+    seeds: int,
+    dim: int,
+    views: int,
+    seed: int,
+    unseen: tuple = ("banana", "banana_unripe", "banana_ripe"),
+):
+    """(OutcomeTable, ContextTable): every food x background x `instances` rows.
+
+    The outcome table depends on `seed` alone (drawn first), the contexts also
+    on `dim`; `unseen` foods are marked unseen in the ContextTable."""
     from mjx_bite.configs_loader import load_sibling_module
     from mjx_bite.constants import BACKGROUNDS
     from mjx_bite.outcome_table import OutcomeTable
@@ -103,7 +113,6 @@ def synthetic_inputs(instances: int, seeds: int, dim: int, views: int, seed: int
         haptic=np.zeros((n, 6, seeds, 1, 6), np.float32),
         food_names=foods,
     )
-    unseen = ("banana", "banana_unripe", "banana_ripe")
     v = rng.normal(size=(n, views, dim)).astype(np.float32)
     v /= np.linalg.norm(v, axis=-1, keepdims=True)
     ctx = ContextTable(
