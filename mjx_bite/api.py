@@ -17,6 +17,7 @@ from ml_collections import ConfigDict
 from mjx_bite import bandits, envs, specs
 from mjx_bite.analysis.tables import row_label, summarize_points, to_markdown
 from mjx_bite.io import atomic_save_npz, atomic_write_text, cache_root, write_provenance
+from mjx_bite.learner_rows import StartCache
 from mjx_bite.run import log_checkpoints, run_baselines
 from mjx_bite.sweep import build_grid, learner_keys, run_grid
 
@@ -60,7 +61,9 @@ def execute_sweep(
             horizon=horizon,
             prior_form=spec.prior_form,
         )
-        # What every algorithm's grid at this d runs with.
+        # What every algorithm's grid at this d runs with: one start cache, as
+        # the algorithms' warm-started inits may be one program (the pooled
+        # LinUCB's and epsilon-greedy's), whose factorisations then run once.
         run_at_dim = functools.partial(
             run_grid,
             env=env,
@@ -75,6 +78,7 @@ def execute_sweep(
             memory_budget=spec.memory_budget,
             resume_dir=cache / "sweep_chunks",
             progress=progress,
+            start_cache=StartCache(),
         )
         for name in spec.algorithms:
             bandit = bandits.make_for_runner(

@@ -42,6 +42,28 @@ def distinct_rows(rows: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([distinct, pad]), which.reshape(-1).astype(np.int32)
 
 
+def start_width(num_rows: int, num_starts: int) -> int:
+    """How many initial states a chunk builds in one batch.
+
+    A chunk needs one state per distinct row where init reads (num_starts),
+    which may be fewer than its distinct hyper rows (num_rows). XLA's batch of
+    one factorisation is not bitwise a batch of several (the batch axis is
+    dropped and another kernel runs), while batches of two or more agree bit
+    for bit with each other on the CPU backend (tests/test_sweep.py), so a
+    chunk of several hyper rows builds at least two states: its learners keep
+    the bits of one state per hyper row, at the cost of num_starts (not
+    num_rows) factorisation sets.
+
+    Args:
+      num_rows: distinct hyper rows of the fullest chunk.
+      num_starts: distinct rows where init reads, of the fullest chunk.
+
+    Returns:
+      The batch of initial states (padded with repeats where needed).
+    """
+    return num_starts if num_rows <= 1 else max(2, num_starts)
+
+
 class TracedInit(NamedTuple):
     """A learner's init traced from shapes (`trace_init`)."""
 

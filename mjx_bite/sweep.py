@@ -41,6 +41,7 @@ from mjx_bite.learner_rows import (
     hyper_table,
     init_reads,
     init_table,
+    start_width,
     trace_init,
 )
 from mjx_bite.memory import (  # noqa: F401 - the sweep's sizing, re-exported
@@ -129,9 +130,10 @@ def run_grid(
       resume_dir: folder for finished chunks; existing ones are loaded, not rerun.
       progress: show a progress bar over chunks.
       record: also return per-round actions, losses and regret ([L, T] each).
-      share_init: build one initial state per distinct hyper row of a chunk
-        when a chunk has at most half as many distinct rows as learners (False:
-        every learner builds its own; the same results, for A/B timing).
+      share_init: build one initial state per distinct row where init reads
+        (`start_width`) when a chunk has at most half as many distinct hyper
+        rows as learners (False: every learner builds its own; the same
+        results, for A/B timing).
       pool_form: "auto", "dense" or "pooled" (`choose_form`): the same learner
         in per-arm [d', d'] inverses or in the coordinates of the env's context
         pool; "auto" takes the pooled form where the pool has fewer rows than d'.
@@ -178,6 +180,8 @@ def run_grid(
         jax.vmap(bandit.init, in_axes=(0, None)), out_shardings=mesh.replicated
     )
 
+    starts_table = init_table(table, reads)  # [L, F]: equal rows start alike
+
     def starts_of(distinct: Hyper) -> Any:
         rows = init_table(np.asarray(jax.device_get(distinct)).T, reads)  # [U, F]
         return cache.get(program_key, rows, lambda: init_states(distinct, prior_dev))
@@ -186,12 +190,14 @@ def run_grid(
         """The compiled program for chunks of `size` learners (memoised)."""
         if size not in programs:
             rows = _chunk_rows(size, num_learners)
-            max_distinct = 0
+            max_distinct, width = 0, 1
             if share_init and prior is not None:  # without a prior, a broadcast
                 max_distinct = max(len(np.unique(table[i], axis=0)) for i in rows)
+                starts = max(len(np.unique(starts_table[i], axis=0)) for i in rows)
+                width = start_width(max_distinct, starts)
             # the shared states are extra memory: worth it only where they are few
             share = 0 < 2 * max_distinct <= size
-            width = max_distinct if share else 1
+            width = width if share else 1
             # lowered from shapes: sizing a chunk builds none of its arguments
             shapes = _chunk_shapes(mesh, size, width, params_dev, prior_dev)
             if share:  # the chunk takes the states that init_states built
@@ -207,7 +213,7 @@ def run_grid(
             else:
                 run_chunk = make_chunk_runner(bandit, run_one, base_seed, False)
             lowered = jax.jit(run_chunk, out_shardings=mesh.split).lower(*shapes)
-            programs[size] = _ChunkProgram(lowered.compile(), rows, share, max_distinct)
+            programs[size] = _ChunkProgram(lowered.compile(), rows, share, width)
         return programs[size]
 
     if chunk_size:
@@ -253,7 +259,7 @@ def run_grid(
             continue
         plan = program(chunk)
         idx = plan.rows[c]  # the last chunk is padded with copies of the last one
-        args = _chunk_args(mesh, grid, table, idx, plan, params_dev, prior_dev)
+        args = _chunk_args(mesh, grid, starts_table, idx, plan, params_dev, prior_dev)
         if plan.share:
             args = (*args[:4], starts_of(args[4]), args[5])
         out = mesh.gather(plan.compiled(*args))
@@ -276,8 +282,8 @@ def run_grid(
 class _ChunkProgram(NamedTuple):
     compiled: Any  # jax.stages.Compiled for chunks of len(rows[0]) learners
     rows: list  # per chunk, [C] int learner rows (the last padded with repeats)
-    share: bool  # one initial state per distinct hyper row (make_chunk_runner)
-    max_distinct: int  # distinct hyper rows of the fullest chunk
+    share: bool  # one initial state per distinct start row (make_chunk_runner)
+    width: int  # initial states a chunk builds (start_width)
 
 
 def _chunk_rows(size: int, num_learners: int) -> list[np.ndarray]:
@@ -299,8 +305,8 @@ def _chunk_args(
 ) -> tuple:
     """The arguments of a chunk program (make_chunk_runner) for learner rows idx."""
     hyper = mesh.shard(Hyper(*(np.asarray(leaf)[idx] for leaf in grid.hyper)))
-    if plan.share:
-        distinct, which = distinct_rows(table[idx], plan.max_distinct)
+    if plan.share:  # table: the rows where init reads (init_table)
+        distinct, which = distinct_rows(table[idx], plan.width)
     else:  # unused by the program; one row keeps the arguments small
         distinct, which = table[:1], np.zeros(len(idx), np.int32)
     return (

@@ -263,3 +263,52 @@ def test_grids_over_one_prior_build_their_initial_states_once(synthetic, monkeyp
         share_init=False,
     )  # fmt: skip
     np.testing.assert_array_equal(out["egreedy"].action_counts, unshared.action_counts)
+
+
+def test_batches_of_initial_states_agree_bit_for_bit():
+    """What start_width rests on: a warm-started init batched over two or more
+    rows gives each row the same bits whatever the batch holds besides it."""
+    from mjx_bite.learner_rows import start_width
+
+    prior = _random_prior(seed=2)
+    init = jax.jit(jax.vmap(bandits.make("linucb", 6, 8).init, in_axes=(0, None)))
+
+    def states(regs):
+        n = len(regs)
+        hp = Hyper(
+            alpha=jnp.zeros(n), reg=jnp.asarray(regs, jnp.float32),
+            epsilon=jnp.zeros(n), gamma=jnp.ones(n), strength=jnp.full(n, 5.0),
+        )  # fmt: skip
+        return jax.device_get(init(hp, prior))
+
+    pair, mixed = states([0.5, 10.0]), states([10.0, 10.0, 3.0, 0.5])
+    for i, j in ((0, 3), (1, 0), (1, 1)):
+        for a, b in zip(jax.tree.leaves(pair), jax.tree.leaves(mixed)):
+            np.testing.assert_array_equal(a[i], b[j])
+    assert [start_width(1, 1), start_width(4, 1), start_width(6, 3)] == [1, 2, 3]
+
+
+def test_a_chunk_builds_one_state_per_row_where_init_reads(synthetic, monkeypatch):
+    """LinUCB's alpha x reg chunk builds one state per reg (init reads no alpha),
+    with the results of learners that each build their own."""
+    from mjx_bite.learner_rows import StartCache
+
+    env, params = synthetic
+    prior = _random_prior(seed=3)
+    grid = build_grid("linucb", dict(alpha=(0.1, 1.0, 2.0), reg=(0.5, 10.0)), 2)
+    shapes = []
+    get = StartCache.get
+    monkeypatch.setattr(
+        StartCache,
+        "get",
+        lambda self, key, rows, build: (
+            shapes.append(rows.shape) or get(self, key, rows, build)
+        ),
+    )
+    kw = dict(checkpoints=CHECKPOINTS, prior=prior, chunk_size=12, progress=False)
+    bandit = bandits.make("linucb", 6, 8)
+    shared = run_grid(bandit, env, params, grid, HORIZON, **kw)
+    assert shapes == [(2, len(Hyper._fields))]
+    alone = run_grid(bandit, env, params, grid, HORIZON, share_init=False, **kw)
+    np.testing.assert_array_equal(shared.action_counts, alone.action_counts)
+    np.testing.assert_allclose(shared.regret, alone.regret, rtol=1e-5, atol=1e-5)
