@@ -54,7 +54,8 @@ def largest_fitting_batch(
     buffers plus shared ones), so two measurements give the size that fits; that
     size is then measured itself and stepped down until it fits, so the answer
     always rests on a measured peak. Every call of `peak_bytes` compiles a program,
-    so it is called two to four times, and once when `guess` is `cap` and fits.
+    so it is called two to four times, and once when `guess` is `cap` and fits
+    (twice when `cap` fits within the first size's peak in proportion).
 
     Args:
       guess: a first size (a multiple of `step`), e.g. from a model of the state.
@@ -82,8 +83,15 @@ def largest_fitting_batch(
     size = clip(guess)
     if peak(size) <= budget and size == cap:
         return size
-    # a second point: twice the size, or half of it when the first one is over
-    other = clip(2 * size) if peak(size) <= budget else clip(size // 2)
+    # A second point. Over the budget: half the size. Within it: the size its
+    # peak allows in proportion, which fits too where the peak is affine with a
+    # non-negative shared part (it grows no faster than in proportion), so that
+    # a cap within that bound is measured second and taken: two compiles, the
+    # second one the program that runs.
+    if peak(size) <= budget:
+        other = clip(size * budget / max(peak(size), 1))
+    else:
+        other = clip(size // 2)
     if other == size:
         other = clip(size + step) if size < cap else clip(size - step)
     if other != size:

@@ -30,6 +30,19 @@ def test_largest_fitting_batch_of_an_affine_peak(fixed, step):
         assert got == best and len(calls) <= 4
 
 
+def test_largest_fitting_batch_takes_a_cap_within_proportion_in_two_calls():
+    """A first size whose peak, scaled in proportion, leaves the cap within the
+    budget: the cap is measured next and taken (the program that then runs)."""
+    calls = []
+
+    def peak(n):
+        calls.append(n)
+        return 50_000 + 26_000 * n
+
+    assert memory.largest_fitting_batch(32, 72, 1, 2_048_000, peak) == 72
+    assert calls == [32, 72]
+
+
 def test_largest_fitting_batch_steps_down_a_jump_and_refuses_the_impossible():
     """A peak that jumps (another program above 100 items) still gets a size that
     fits; one item per device over the budget is an error naming both."""
