@@ -13,7 +13,7 @@ import math
 import os
 import pathlib
 from collections.abc import Callable, Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -22,6 +22,13 @@ import numpy as np
 from mjx_bite import bandits, memory
 from mjx_bite.bandits import pooled
 from mjx_bite.bandits.base import Bandit, Hyper, Prior
+from mjx_bite.chunks import (
+    ChunkProgram,
+    chunk_args,
+    chunk_rows,
+    chunk_shapes,
+    start_order,
+)
 from mjx_bite.grid import (  # noqa: F401 - the sweep's grid, re-exported
     HYPER_FIELDS,
     Grid,
@@ -37,7 +44,6 @@ from mjx_bite.io import (
 )
 from mjx_bite.learner_rows import (
     StartCache,
-    distinct_rows,
     hyper_table,
     init_reads,
     init_table,
@@ -172,7 +178,7 @@ def run_grid(
         program_key = StartCache.program_key(traced, prior, devices)
     params_dev = mesh.replicate(env_params)
     prior_dev = mesh.replicate(prior) if prior is not None else None
-    programs: dict[int, _ChunkProgram] = {}
+    programs: dict[int, ChunkProgram] = {}
     # A warm-started init factorises K [d', d'] matrices; consecutive chunks hold
     # the same grid points (seeds are contiguous), so their initial states are
     # built once and reused while the chunks' distinct rows stay the same.
@@ -186,10 +192,10 @@ def run_grid(
         rows = init_table(np.asarray(jax.device_get(distinct)).T, reads)  # [U, F]
         return cache.get(program_key, rows, lambda: init_states(distinct, prior_dev))
 
-    def program(size: int) -> _ChunkProgram:
+    def program(size: int) -> ChunkProgram:
         """The compiled program for chunks of `size` learners (memoised)."""
         if size not in programs:
-            rows = _chunk_rows(size, num_learners)
+            rows = chunk_rows(size, num_learners)
             max_distinct, width = 0, 1
             if share_init and prior is not None:  # without a prior, a broadcast
                 max_distinct = max(len(np.unique(table[i], axis=0)) for i in rows)
@@ -199,7 +205,7 @@ def run_grid(
             share = 0 < 2 * max_distinct <= size
             width = width if share else 1
             # lowered from shapes: sizing a chunk builds none of its arguments
-            shapes = _chunk_shapes(mesh, size, width, params_dev, prior_dev)
+            shapes = chunk_shapes(mesh, size, width, params_dev, prior_dev)
             if share:  # the chunk takes the states that init_states built
                 run_chunk = _chunk_runner_from_starts(run_one, base_seed)
                 starts = jax.eval_shape(init_states, shapes[4], prior_dev)
@@ -213,7 +219,7 @@ def run_grid(
             else:
                 run_chunk = make_chunk_runner(bandit, run_one, base_seed, False)
             lowered = jax.jit(run_chunk, out_shardings=mesh.split).lower(*shapes)
-            programs[size] = _ChunkProgram(lowered.compile(), rows, share, width)
+            programs[size] = ChunkProgram(lowered.compile(), rows, share, width)
         return programs[size]
 
     if chunk_size:
@@ -250,16 +256,17 @@ def run_grid(
                 prior=dense_prior,
             )
         )
-    pieces = []
-    for c in _progress(range(num_chunks), progress, f"{bandit.name} d={bandit.dim}"):
+    pieces = [None] * num_chunks
+    order = start_order(chunk_rows(chunk, num_learners), starts_table)
+    for c in _progress(order, progress, f"{bandit.name} d={bandit.dim}"):
         path = resume_dir / f"{tag}_chunk{c:05d}.npz" if tag else None
         if path is not None and verified(path):
             saved = load_npz(path)  # a field left out was None
-            pieces.append(Metrics(**{f: saved.get(f) for f in Metrics._fields}))
+            pieces[c] = Metrics(**{f: saved.get(f) for f in Metrics._fields})
             continue
         plan = program(chunk)
         idx = plan.rows[c]  # the last chunk is padded with copies of the last one
-        args = _chunk_args(mesh, grid, starts_table, idx, plan, params_dev, prior_dev)
+        args = chunk_args(mesh, grid, starts_table, idx, plan, params_dev, prior_dev)
         if plan.share:
             args = (*args[:4], starts_of(args[4]), args[5])
         out = mesh.gather(plan.compiled(*args))
@@ -269,7 +276,7 @@ def run_grid(
                 path, **{k: v for k, v in out._asdict().items() if v is not None}
             )
             write_checksum(path)
-        pieces.append(out)
+        pieces[c] = out
     stacked = Metrics(
         *(
             None if pieces[0][i] is None else np.concatenate([p[i] for p in pieces])
@@ -277,63 +284,6 @@ def run_grid(
         )
     )
     return Metrics(*(None if a is None else a[:num_learners] for a in stacked))
-
-
-class _ChunkProgram(NamedTuple):
-    compiled: Any  # jax.stages.Compiled for chunks of len(rows[0]) learners
-    rows: list  # per chunk, [C] int learner rows (the last padded with repeats)
-    share: bool  # one initial state per distinct start row (make_chunk_runner)
-    width: int  # initial states a chunk builds (start_width)
-
-
-def _chunk_rows(size: int, num_learners: int) -> list[np.ndarray]:
-    """Learner rows of each chunk of `size`; the last repeats the last learner."""
-    return [
-        np.minimum(np.arange(c * size, (c + 1) * size), num_learners - 1)
-        for c in range(math.ceil(num_learners / size))
-    ]
-
-
-def _chunk_args(
-    mesh: BatchMesh,
-    grid: Grid,
-    table: np.ndarray,
-    idx: np.ndarray,
-    plan: _ChunkProgram,
-    params_dev: Any,
-    prior_dev: Any,
-) -> tuple:
-    """The arguments of a chunk program (make_chunk_runner) for learner rows idx."""
-    hyper = mesh.shard(Hyper(*(np.asarray(leaf)[idx] for leaf in grid.hyper)))
-    if plan.share:  # table: the rows where init reads (init_table)
-        distinct, which = distinct_rows(table[idx], plan.width)
-    else:  # unused by the program; one row keeps the arguments small
-        distinct, which = table[:1], np.zeros(len(idx), np.int32)
-    return (
-        params_dev,
-        hyper,
-        mesh.shard(grid.seed[idx]),
-        prior_dev,
-        mesh.replicate(Hyper(*distinct.T)),
-        mesh.shard(which),
-    )
-
-
-def _chunk_shapes(
-    mesh: BatchMesh, size: int, width: int, params_dev: Any, prior_dev: Any
-) -> tuple:
-    """What `_chunk_args` returns for chunks of `size`, as shapes and shardings."""
-
-    def shape(n: int, dtype: Any, sharding: Any) -> jax.ShapeDtypeStruct:
-        return jax.ShapeDtypeStruct((n,), dtype, sharding=sharding)
-
-    hyper = Hyper(*[shape(size, jnp.float32, mesh.split)] * len(HYPER_FIELDS))
-    distinct = Hyper(*[shape(width, jnp.float32, mesh.replicated)] * len(HYPER_FIELDS))
-    seed, which = (
-        shape(size, jnp.uint32, mesh.split),
-        shape(size, jnp.int32, mesh.split),
-    )
-    return params_dev, hyper, seed, prior_dev, distinct, which
 
 
 def make_chunk_runner(

@@ -5,15 +5,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_bite import bandits
-from mjx_bite import sweep as sweep_lib
+from mjx_bite import bandits, chunks
 from mjx_bite.bandits.base import Hyper
 from mjx_bite.envs.synthetic import make_synthetic
+from mjx_bite.learner_rows import distinct_rows
 from mjx_bite.run import log_checkpoints, make_run
 from mjx_bite.sweep import (
     auto_chunk_size,
     build_grid,
-    distinct_rows,
     learner_keys,
     run_grid,
 )
@@ -184,7 +183,7 @@ def test_warm_started_chunks_equal_learners_run_alone(synthetic, monkeypatch):
     grid = build_grid("linucb", dict(alpha=(0.1, 1.0), reg=(0.5, 10.0)), num_seeds=3)
     calls = []
     monkeypatch.setattr(
-        sweep_lib,
+        chunks,
         "distinct_rows",
         lambda *a: calls.append(1) or distinct_rows(*a),
     )
@@ -310,5 +309,32 @@ def test_a_chunk_builds_one_state_per_row_where_init_reads(synthetic, monkeypatc
     shared = run_grid(bandit, env, params, grid, HORIZON, **kw)
     assert shapes == [(2, len(Hyper._fields))]
     alone = run_grid(bandit, env, params, grid, HORIZON, share_init=False, **kw)
+    np.testing.assert_array_equal(shared.action_counts, alone.action_counts)
+    np.testing.assert_allclose(shared.regret, alone.regret, rtol=1e-5, atol=1e-5)
+
+
+def test_chunks_that_start_alike_run_together(synthetic, monkeypatch):
+    """Chunks of one grid point each (alpha-major) run grouped by reg, so the
+    one-entry start cache builds one set per reg, not one per point."""
+    from mjx_bite.learner_rows import StartCache
+
+    env, params = synthetic
+    grid = build_grid("linucb", dict(alpha=(0.1, 1.0), reg=(0.5, 10.0)), 2)
+    builds = []
+    get = StartCache.get
+    monkeypatch.setattr(
+        StartCache,
+        "get",
+        lambda self, key, rows, build: get(
+            self, key, rows, lambda: builds.append(1) or build()
+        ),
+    )
+    kw = dict(checkpoints=CHECKPOINTS, prior=_random_prior(seed=4), chunk_size=2)
+    bandit = bandits.make("linucb", 6, 8)
+    shared = run_grid(bandit, env, params, grid, HORIZON, progress=False, **kw)
+    assert len(builds) == 2  # four chunks, two regs
+    alone = run_grid(
+        bandit, env, params, grid, HORIZON, progress=False, share_init=False, **kw
+    )
     np.testing.assert_array_equal(shared.action_counts, alone.action_counts)
     np.testing.assert_allclose(shared.regret, alone.regret, rtol=1e-5, atol=1e-5)
