@@ -19,6 +19,7 @@ the run deletes CACHE/sweep_chunks first (use a scratch --cache-dir).
 from __future__ import annotations
 
 import argparse
+import os
 import pathlib
 import shutil
 import time
@@ -100,9 +101,9 @@ def main() -> None:
     clock.wrap(api, "_write_outputs", "writes and plot")
     io_clock = getattr(io, "io_seconds", lambda: float("nan"))  # nan: older trees
     stage = args.out / "sweep"
-    start, io_before = time.perf_counter(), io_clock()
+    start, io_before, cpu = time.perf_counter(), io_clock(), time.process_time()
     command.run(config, stage, str(args.cache_dir))
-    total = time.perf_counter() - start
+    total, cpu = time.perf_counter() - start, time.process_time() - cpu
     s = clock.seconds
     s["file I/O"] = io_clock() - io_before
     for name in ("summary.csv", "summary.md", "curves.npz"):
@@ -127,7 +128,8 @@ def main() -> None:
         lines.append(f"| {name} | {s[label]:.1f} | {s[label] / total:.0%} |")
     lines.append(f"| rest | {rest:.1f} | {rest / total:.0%} |")
     lines.append(f"| **total** | **{total:.1f}** | |")
-    lines.append(f"\nXLA programs compiled: {programs[0]}")
+    lines.append(f"\nCPU seconds (all threads): {cpu:.1f}; XLA programs compiled: ")
+    lines[-1] += f"{programs[0]}; load average at the end: {os.getloadavg()}"
     text = "\n".join(lines)
     print(text)
     io.atomic_write_text(args.out / "profile_sweep.md", text + "\n")
