@@ -5,8 +5,10 @@ Two parts (`--part`):
 - `study`: runs `mjx-bite paper` at a reduced full-scale shape (the full
   config's code paths: widths up to 2048, the pooled coordinates, the warm
   start, the protocol at d = 2048, with fewer instances, seeds, grid points and
-  rounds) into OUT/study and prints each stage's stage.json profile (seconds,
-  compile seconds, work) with its share of the total.
+  rounds; the protocol's frontier left out) into OUT/study and prints each
+  stage's stage.json profile (seconds, compile seconds, work) with its share of
+  the total. Finished chunks are reused from the cache's sweep_chunks: delete
+  that folder for a timing.
 - `protocol`: the protocol stage alone (`commands.protocol.run`) at d = 2048
   and 1000 seeds over a table of I instances per food and background x S seeds.
   The table and contexts are synthetic (random outcome rates per instance and
@@ -194,6 +196,10 @@ def profile_study(args) -> str:
     axes = full.sweep.axes
     axes.alpha, axes.epsilon, axes.reg = (0.05,), (0.0, 0.1), (100.0,)
     full.protocol.num_seeds = args.num_seeds
+    # the frontier (90 settings, dlinucb's dense d = 2048 among them) is a study
+    # of its own, far past this CPU at full scale; the protocol part leaves it
+    # out too
+    config.protocol.frontier.forms = ()
     full.ope.sizes, full.ope.num_reps = (100, 1000), 50
     out = pathlib.Path(args.out) / "study"
     start = time.perf_counter()
