@@ -5,8 +5,10 @@ Two parts (`--part`):
 - `study`: runs `mjx-bite paper` at a reduced full-scale shape (the full
   config's code paths: widths up to 2048, the pooled coordinates, the warm
   start, the protocol at d = 2048, with fewer instances, seeds, grid points and
-  rounds) into OUT/study and prints each stage's stage.json profile (seconds,
-  compile seconds, work) with its share of the total.
+  rounds; the protocol's frontier left out) into OUT/study and prints each
+  stage's stage.json profile (seconds, compile seconds, work) with its share of
+  the total. Finished chunks are reused from the cache's sweep_chunks: delete
+  that folder for a timing.
 - `protocol`: the protocol stage alone (`commands.protocol.run`) at d = 2048
   and 1000 seeds over a table of I instances per food and background x S seeds.
   The table and contexts are synthetic (random outcome rates per instance and
@@ -71,8 +73,18 @@ class Clock:
         setattr(module, name, timed)
 
 
-def synthetic_inputs(instances: int, seeds: int, dim: int, views: int, seed: int):
-    """(OutcomeTable, ContextTable): every food x background x `instances` rows."""
+def synthetic_inputs(
+    instances: int,
+    seeds: int,
+    dim: int,
+    views: int,
+    seed: int,
+    unseen: tuple = ("banana", "banana_unripe", "banana_ripe"),
+):
+    """(OutcomeTable, ContextTable): every food x background x `instances` rows.
+
+    The outcome table depends on `seed` alone (drawn first), the contexts also
+    on `dim`; `unseen` foods are marked unseen in the ContextTable."""
     from mjx_bite.configs_loader import load_sibling_module
     from mjx_bite.constants import BACKGROUNDS
     from mjx_bite.outcome_table import OutcomeTable
@@ -103,7 +115,6 @@ def synthetic_inputs(instances: int, seeds: int, dim: int, views: int, seed: int
         haptic=np.zeros((n, 6, seeds, 1, 6), np.float32),
         food_names=foods,
     )
-    unseen = ("banana", "banana_unripe", "banana_ripe")
     v = rng.normal(size=(n, views, dim)).astype(np.float32)
     v /= np.linalg.norm(v, axis=-1, keepdims=True)
     ctx = ContextTable(
@@ -185,6 +196,10 @@ def profile_study(args) -> str:
     axes = full.sweep.axes
     axes.alpha, axes.epsilon, axes.reg = (0.05,), (0.0, 0.1), (100.0,)
     full.protocol.num_seeds = args.num_seeds
+    # the frontier (90 settings, dlinucb's dense d = 2048 among them) is a study
+    # of its own, far past this CPU at full scale; the protocol part leaves it
+    # out too
+    config.protocol.frontier.forms = ()
     full.ope.sizes, full.ope.num_reps = (100, 1000), 50
     out = pathlib.Path(args.out) / "study"
     start = time.perf_counter()
