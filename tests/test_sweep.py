@@ -229,15 +229,10 @@ def test_init_reads_and_the_start_cache():
     assert StartCache.program_key(traced, other, jax.devices()) != key
 
 
-def test_grids_over_one_prior_build_their_initial_states_once(synthetic, monkeypatch):
-    """Chunks (and algorithms, through a shared cache) whose rows differ only
-    where init reads nothing (epsilon here) build one set of initial states,
-    with the results of learners that each build their own."""
+def _count_start_builds(monkeypatch) -> list:
+    """A list that gains one entry each time a StartCache builds a set of states."""
     from mjx_bite.learner_rows import StartCache
 
-    env, params = synthetic
-    prior = _random_prior(seed=1)
-    grid = build_grid("egreedy", dict(epsilon=(0.0, 0.1), reg=(2.0,)), num_seeds=6)
     builds = []
     get = StartCache.get
     monkeypatch.setattr(
@@ -247,6 +242,19 @@ def test_grids_over_one_prior_build_their_initial_states_once(synthetic, monkeyp
             self, key, rows, lambda: builds.append(1) or build()
         ),
     )
+    return builds
+
+
+def test_grids_over_one_prior_build_their_initial_states_once(synthetic, monkeypatch):
+    """Chunks (and algorithms, through a shared cache) whose rows differ only
+    where init reads nothing (epsilon here) build one set of initial states,
+    with the results of learners that each build their own."""
+    from mjx_bite.learner_rows import StartCache
+
+    env, params = synthetic
+    prior = _random_prior(seed=1)
+    grid = build_grid("egreedy", dict(epsilon=(0.0, 0.1), reg=(2.0,)), num_seeds=6)
+    builds = _count_start_builds(monkeypatch)
     cache = StartCache()
     out = {}
     for name in ("egreedy", "egreedy"):  # a second grid over the same prior
@@ -316,19 +324,10 @@ def test_a_chunk_builds_one_state_per_row_where_init_reads(synthetic, monkeypatc
 def test_chunks_that_start_alike_run_together(synthetic, monkeypatch):
     """Chunks of one grid point each (alpha-major) run grouped by reg, so the
     one-entry start cache builds one set per reg, not one per point."""
-    from mjx_bite.learner_rows import StartCache
 
     env, params = synthetic
     grid = build_grid("linucb", dict(alpha=(0.1, 1.0), reg=(0.5, 10.0)), 2)
-    builds = []
-    get = StartCache.get
-    monkeypatch.setattr(
-        StartCache,
-        "get",
-        lambda self, key, rows, build: get(
-            self, key, rows, lambda: builds.append(1) or build()
-        ),
-    )
+    builds = _count_start_builds(monkeypatch)
     kw = dict(checkpoints=CHECKPOINTS, prior=_random_prior(seed=4), chunk_size=2)
     bandit = bandits.make("linucb", 6, 8)
     shared = run_grid(bandit, env, params, grid, HORIZON, progress=False, **kw)
