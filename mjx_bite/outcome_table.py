@@ -52,7 +52,8 @@ class OutcomeTable(NamedTuple):
     haptic: np.ndarray  # [N, 6, S, 64, 6] float32 fork force/torque, 64 samples
     food_names: tuple[str, ...]
     # [N, 6, S] bool, the until-touch controller's insertion ended on its
-    # force/torque threshold; None under the position insertion (no trips)
+    # force/torque threshold (all False under the position insertion); None
+    # in a table saved before the field existed
     tripped: np.ndarray | None = None
 
 

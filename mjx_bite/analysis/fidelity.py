@@ -160,8 +160,8 @@ def trip_shares(table) -> pd.DataFrame | None:
     """Share of valid attempts whose insertion ended on a trip, food x action.
 
     Args:
-      table: an OutcomeTable; its `tripped` [N, 6, S] (None: no controller
-        that trips, and the result is None).
+      table: an OutcomeTable; its `tripped` [N, 6, S] (None in a table saved
+        before the field existed, and the result is None).
 
     Returns:
       DataFrame [foods, ACTION_NAMES] pooled over backgrounds and seeds, with
