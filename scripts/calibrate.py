@@ -213,9 +213,14 @@ def evaluate(cands, foods, library, args, key, runner, with_force=False):
     return rate, np.median(iso, axis=-1).T  # [F, P]
 
 
+def listed_force(foods) -> np.ndarray:
+    """[F] the robot's listed force of each food (N), NaN where it lists none."""
+    return np.array([ROBOT_FORCE.get(f, np.nan) for f in foods])
+
+
 def force_loss(force, foods) -> np.ndarray:
     """[F, P] squared log distance of the VS force outside the FORCE_BAND band."""
-    target = np.array([ROBOT_FORCE.get(f, np.nan) for f in foods])[:, None]
+    target = listed_force(foods)[:, None]
     dist = np.abs(np.log(np.maximum(force, 1e-3) / target)) - np.log(FORCE_BAND)
     return np.nan_to_num(np.maximum(dist, 0.0) ** 2, nan=0.0)
 
@@ -231,7 +236,7 @@ def force_start(mean, foods, library, args, runner, lo, hi) -> np.ndarray:
     the factors of 2-25 between the model's forces and the robot's."""
     key = jax.random.key(args.seed + 10_000)  # not a generation's key
     _, force = evaluate(mean[:, None], foods, library, args, key, runner, True)
-    target = np.array([ROBOT_FORCE.get(f, np.nan) for f in foods])
+    target = listed_force(foods)
     ratio = np.where(np.isfinite(target), target / np.maximum(force[:, 0], 1e-3), 1.0)
     cols = np.isin(PARAMS, CUTTING)
     out = mean.copy()
