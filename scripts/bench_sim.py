@@ -11,6 +11,8 @@ CPU:  PYTHONPATH=. python scripts/bench_sim.py --modes fork,arm --batch 64 --tab
 Controllers at one episode length, and the judging wait's effect:
       PYTHONPATH=. python scripts/bench_sim.py --modes fork --shapes 0 \
           --controllers position,until_touch --episode-time 1.93 --wait-study 4
+The wait's coarser steps against full-rate ones (same attempts):
+      PYTHONPATH=. python scripts/bench_sim.py --modes "" --batch 256 --stride-study 2,4
 GPU:  PYTHONPATH=. python scripts/bench_sim.py --modes fork,arm \
           --batch 8192,32768 --repeats 2 --out bench_h100.md
       (add --backend warp for MJX's Warp implementation; see README)
@@ -245,6 +247,61 @@ def wait_study(wait: float, batch: int, seed: int, shape: int = -1) -> list[str]
     return lines
 
 
+def stride_study(
+    strides: list[int], batch: int, seed: int, shape: int = -1
+) -> list[str]:
+    """What a coarser judging wait changes (until_touch, its defaults, fork mode).
+
+    Runs the same `batch` random attempts with the wait's physics steps at
+    each stride (controller.Controller.wait_stride; 1 = every step at dt) and
+    reports, per stride, the steps an attempt takes, the time of a warm call,
+    and the share of outcomes that differ from stride 1's.
+    """
+    library = sim.make_library(foods_config.FOODS)
+    if shape >= 0:
+        library = {
+            k: v for k, v in library.items() if sim.foods.SHAPES.index(v.shape) == shape
+        }
+    table = sim.food_table(library)
+    scn = sim.make_scene(sim.SceneSpec(shapes=(0, 1, 2) if shape < 0 else (shape,)))
+    inst, act, keys = random_batch(table, batch, seed + 700)
+    rows, base = [], None
+    for stride in [1, *[k for k in strides if k != 1]]:
+        ctrl = sim.controller.make_controller("until_touch", {"wait_stride": stride})
+        params = sim_params("until_touch")._replace(controller=ctrl)
+        inner = skewer.steps_per_sample(scn.spec.dt, skewer.episode_length(params))
+        run = jax.jit(
+            jax.vmap(skewer.make_attempt(scn, params, food_names=table.names))
+        )
+        compiled = run.lower(keys, inst, act).compile()
+        jax.block_until_ready(compiled(keys, inst, act))  # warm-up
+        t0 = time.perf_counter()
+        out = jax.device_get(compiled(keys, inst, act))
+        wall = time.perf_counter() - t0
+        sched = sim.controller.sample_schedule(
+            ctrl, scn.spec.dt, inner, skewer.NUM_HAPTIC
+        )
+        steps = skewer.NUM_HAPTIC * inner if sched is None else int(sched[1].sum())
+        base = out.success if base is None else base
+        differ = out.success != base
+        rows.append(
+            f"| {stride} | {steps} | {wall:.2f} | {batch / wall:.1f} | "
+            f"{differ.mean():.4f} ({int(differ.sum())}/{batch}) | "
+            f"{out.success.mean():.3f} | {int((~out.valid).sum())} |"
+        )
+        print(rows[-1], flush=True)
+    return [
+        "",
+        f"## The judging wait's stride (until_touch defaults, {batch} random attempts, "
+        f"fork mode; same attempts and noise at every stride)",
+        "",
+        "| wait stride | steps per attempt | run s | rollouts/s | outcomes differing "
+        "from stride 1 | success | NaN |",
+        "|---|---|---|---|---|---|---|",
+        *rows,
+    ]
+
+
 def bench_table(instances: int, chunk: int, controller: str = "position") -> dict:
     """Times the default CPU table (all foods x 6 actions x 3 backgrounds)."""
     library = sim.make_library(foods_config.FOODS)
@@ -299,6 +356,10 @@ def main() -> None:
     ap.add_argument(
         "--wait-study", type=float, default=0.0,
         help="also measure how much of a judging wait this long changes outcomes",
+    )  # fmt: skip
+    ap.add_argument(
+        "--stride-study", default="",
+        help="comma-separated wait strides to compare with stride 1 (e.g. 2,4)",
     )  # fmt: skip
     ap.add_argument(
         "--backend", default="jax", choices=sim_backend.BACKENDS,
@@ -362,6 +423,13 @@ def main() -> None:
             args.wait_study, batches[0], args.seed, -1 if sh == "mixed" else int(sh)
         )
         print("\n".join(lines[-12:]))
+        atomic_write_text(args.out, "\n".join(lines) + "\n")
+    if args.stride_study:
+        sh = args.shapes.split(",")[0]
+        strides = [int(k) for k in args.stride_study.split(",")]
+        lines += stride_study(
+            strides, batches[0], args.seed, -1 if sh == "mixed" else int(sh)
+        )
         atomic_write_text(args.out, "\n".join(lines) + "\n")
     if args.nan_rollouts:
         batch = int(args.batch.split(",")[0])

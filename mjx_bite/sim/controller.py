@@ -84,6 +84,10 @@ class Controller(NamedTuple):
     # outcome than right after the lift, 1.6% than at 3.0 s, none than at
     # 3.35 s (docs/until_touch.md), so 3.4 s keeps the outcomes of 4 s
     wait: float = 3.4
+    # the wait's physics steps are this many timesteps long (the fork holds
+    # still there): at 2 the outcomes of 384 random attempts were those of the
+    # full-rate wait, at 4 a fifth differed (docs/until_touch.md)
+    wait_stride: int = 2
 
 
 def make_controller(
@@ -140,7 +144,7 @@ def check_controller(ctrl: Controller) -> Controller:
         v = getattr(ctrl, k)
         if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0.0):
             problems.append(f"{k}={v!r} must be a finite number >= 0")
-    for k in ("num_pushes", "num_pushes_ta"):
+    for k in ("num_pushes", "num_pushes_ta", "wait_stride"):
         v = getattr(ctrl, k)
         if not (isinstance(v, int) and v >= 1):
             problems.append(f"{k}={v!r} must be an integer >= 1")
@@ -169,7 +173,34 @@ def max_insert_time(ctrl: Controller) -> float:
 
 def episode_time(ctrl: Controller) -> float:
     """Episode length (s) that fits the slowest attempt and the judging wait."""
-    return max_insert_time(ctrl) + ctrl.hold + ctrl.lift_time + ctrl.wait
+    return active_time(ctrl) + ctrl.wait
+
+
+def active_time(ctrl: Controller) -> float:
+    """Time (s) by which every attempt has ended its lift: the wait starts after."""
+    return max_insert_time(ctrl) + ctrl.hold + ctrl.lift_time
+
+
+def sample_schedule(
+    ctrl: Controller, dt: float, inner: int, num_samples: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Timestep and physics steps of each haptic sample, or None for all alike.
+
+    The samples that end by `active_time` run `inner` steps of `dt`; the
+    later ones, the judging wait, run about inner / wait_stride steps of
+    inner * dt / that count, so every sample still spans inner * dt.
+
+    Returns:
+      (timestep [num_samples] float32 s, steps [num_samples] int32), or None
+      when wait_stride is 1 (every sample `inner` steps of `dt`).
+    """
+    if ctrl.wait_stride == 1:
+        return None
+    fine = min(num_samples, math.ceil(active_time(ctrl) / (inner * dt) - 1e-9))
+    coarse = max(1, round(inner / ctrl.wait_stride))
+    wait = num_samples - fine
+    timestep = np.array([dt] * fine + [inner * dt / coarse] * wait, np.float32)
+    return timestep, np.array([inner] * fine + [coarse] * wait, np.int32)
 
 
 class Path(NamedTuple):

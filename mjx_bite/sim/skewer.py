@@ -40,13 +40,9 @@ from mjx_bite.sim.instance import instance_model
 from mjx_bite.sim.randomize import Instances
 
 # Bump whenever the tine model, the rollout or the instance sampling changes
-# what an attempt returns: it is part of every outcome-table cache key.
-# Revision 6 only dropped the full forward before the first step: successes and
-# every summary feature are bitwise those of revision 5, the haptic trace's
-# first sample differs by at most 1.1e-4 N on the default table.
-# Revision 7: the haptic trace is the wrist sensor's reading (sensor.py), and
-# attempts report the sensor's peaks; successes of the position controller are
-# those of revision 6.
+# what an attempt returns: it is part of every outcome-table cache key (6: no
+# full forward before the first step; 7: the haptic trace is the wrist sensor's
+# reading, sensor.py, and attempts report its peaks).
 MODEL_REVISION = 7
 NUM_HAPTIC = 64  # samples of the haptic trace
 EPISODE_TIME = 1.15  # s
@@ -134,6 +130,22 @@ def _mjx(fn, *args):
         return fn(*args)
 
 
+def _loop_steps(step, c, dt: jax.Array, count: jax.Array):
+    """`count` steps (c, dt) -> (c, wrench [6]) at timestep dt: (c, mean wrench).
+
+    A loop rather than a scan so that samples of different step counts share one
+    copy of the physics in the program; dt and count are unbatched, so every
+    rollout of a vmapped batch runs the same steps.
+    """
+
+    def body(_, acc):
+        c, wrench = step(acc[0], dt)
+        return c, acc[1] + wrench
+
+    c, total = jax.lax.fori_loop(0, count, body, (c, jnp.zeros(6)))
+    return c, total / count.astype(jnp.float32)
+
+
 def make_attempt(
     scn: scene_lib.Scene,
     params: SimParams,
@@ -159,7 +171,9 @@ def make_attempt(
     inner = steps_per_sample(dt, episode_length(params))
     ctrl = params.controller
     lift_ok = success_lift(params)
+    schedule = None  # every sample `inner` steps of dt (else the wait's coarser)
     if ctrl is not None:
+        schedule = controller_lib.sample_schedule(ctrl, dt, inner, NUM_HAPTIC)
         controller_lib.check_controller(ctrl)
         if ctrl.food_force and food_names is None:
             raise ValueError("per-food force thresholds need make_attempt(food_names)")
@@ -191,13 +205,9 @@ def make_attempt(
             d = backend.place_static_geoms(m, scn.data0, statics)
         else:
             d = _mjx(mjx.make_data, m)
+        zero_yaw = 0.0 * inst.yaw
         yaw_q = jnp.stack(
-            [
-                jnp.cos(inst.yaw / 2),
-                0.0 * inst.yaw,
-                0.0 * inst.yaw,
-                jnp.sin(inst.yaw / 2),
-            ]
+            [jnp.cos(inst.yaw / 2), zero_yaw, zero_yaw, jnp.sin(inst.yaw / 2)]
         )
         food0 = jnp.concatenate([inst.xy, z0[None]])
         qpos = d.qpos.at[fq : fq + 3].set(food0).at[fq + 3 : fq + 7].set(yaw_q)
@@ -223,7 +233,7 @@ def make_attempt(
         insert_end = p.insert_time + actions.PAUSE  # position control
         cut_dir = actions.path_shares(p) if along_path else jnp.array([1.0, 0.0])
 
-        def step(c: _Carry, _):
+        def step(c: _Carry, dt):
             d = c.data
             lengths, tip_in = _embedded(scn, inst, d)
             vel = d.ten_velocity[ten]
@@ -239,9 +249,10 @@ def make_attempt(
             caps = tines.limits(
                 inst.tine, lengths, tip_in, advancing, lateral_load, damage, cut_dir
             )
-            m_t = m.tree_replace(
-                {"tendon_frictionloss": m.tendon_frictionloss.at[ten].set(caps)}
-            )
+            fields = {"tendon_frictionloss": m.tendon_frictionloss.at[ten].set(caps)}
+            if schedule is not None:  # this sample's timestep (a traced scalar)
+                fields["opt.timestep"] = dt
+            m_t = m.tree_replace(fields)
             fork_pos, fork_rot = d.xpos[scn.fork_body], d.xmat[scn.fork_body]
             f_w, tq_w = sensor.wrench(
                 d.site_xpos, branches, force, fork_pos, fork_rot, lengths, give
@@ -307,10 +318,14 @@ def make_attempt(
             on_fork = ~c.lost & (jnp.sum(lengths) > 0.0)
             return ~c.nan & on_fork & (rise > lift_ok)
 
-        def sample(c: _Carry, _):
-            c, wrench = jax.lax.scan(step, c, None, length=inner)
+        def sample(c: _Carry, xs):
+            if schedule is None:
+                c, wrench = jax.lax.scan(lambda c, _: step(c, dt), c, None, inner)
+                wrench = jnp.mean(wrench, axis=0)
+            else:  # xs: this sample's timestep and step count
+                c, wrench = _loop_steps(step, c, *xs)
             pose = (c.data.qpos, c.target, judged(c)) if with_trace else None
-            return c, (jnp.mean(wrench, axis=0), pose)
+            return c, (wrench, pose)
 
         zero = jnp.zeros(())
         no = jnp.zeros((), bool)
@@ -320,7 +335,8 @@ def make_attempt(
         )
         # batched over every vmapped input
         carry = backend.batched_like(carry, p.insert_time, on_warp)
-        carry, (haptic, poses) = jax.lax.scan(sample, carry, None, length=NUM_HAPTIC)
+        xs = None if schedule is None else tuple(map(jnp.asarray, schedule))
+        carry, (haptic, poses) = jax.lax.scan(sample, carry, xs, length=NUM_HAPTIC)
         d = carry.data
         rise = d.qpos[fq + 2] - z0
         valid = ~carry.nan

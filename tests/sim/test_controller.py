@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mjx_bite.sim import controller as controller_lib
-from mjx_bite.sim import instance, sensor
+from mjx_bite.sim import instance, sensor, skewer
 
 from .conftest import BATCH, TEST_CONTROLLER, instances_for
 
@@ -108,6 +108,9 @@ def test_controller_fields_are_validated_with_their_names():
         controller_lib.make_controller("until_touch", {"wait": float("nan")})
     with pytest.raises(ValueError, match="num_pushes"):
         controller_lib.make_controller("until_touch", {"num_pushes": 0})
+    for stride in (0, 1.5):
+        with pytest.raises(ValueError, match="wait_stride"):
+            controller_lib.make_controller("until_touch", {"wait_stride": stride})
     with pytest.raises(ValueError, match="unknown fields"):
         controller_lib.make_controller("until_touch", {"forse": 3.0})
     with pytest.raises(ValueError, match="expected one of"):
@@ -139,3 +142,41 @@ def test_the_sim_config_reaches_the_controller_through_specs():
     cfg.until_touch.food_force = {"apple": -1.0}
     with pytest.raises(ValueError, match="food_force"):
         specs.sim_spec(cfg)
+
+
+def test_the_judging_wait_takes_coarser_steps_over_the_same_time():
+    """Every haptic sample still spans inner * dt; the full-rate samples cover
+    the slowest attempt's insertion, hold and lift, and only the wait's are
+    coarser (wait_stride 2: half the steps, twice as long)."""
+    ctrl, dt = controller_lib.Controller(), 0.002
+    inner = skewer.steps_per_sample(dt, controller_lib.episode_time(ctrl))
+    timestep, steps = controller_lib.sample_schedule(ctrl, dt, inner, 64)
+    np.testing.assert_allclose(timestep * steps, inner * dt, rtol=1e-6)
+    fine = int(np.sum(steps == inner))
+    assert np.all(steps[:fine] == inner) and np.all(timestep[:fine] == np.float32(dt))
+    active = controller_lib.active_time(ctrl)
+    assert fine * inner * dt >= active > (fine - 1) * inner * dt
+    np.testing.assert_array_equal(steps[fine:], inner // 2)
+    assert steps.sum() < 0.7 * 64 * inner  # the wait is most of the episode
+    one = ctrl._replace(wait_stride=1)
+    assert controller_lib.sample_schedule(one, dt, inner, 64) is None
+
+
+@pytest.mark.slow
+def test_a_coarser_wait_keeps_the_outcomes(fork_scene, sim_params, table):
+    """The same attempts with the wait at stride 1 and 2: the same successes."""
+    names = ["apple", "banana_ripe", "kiwi", "strawberry"] * (BATCH // 4)
+    inst = instances_for(table, names, [0, 1, 2, 0] * (BATCH // 4), seed=8)
+    actions = jnp.arange(BATCH, dtype=jnp.int32) % 6
+    keys = jax.random.split(jax.random.key(9), BATCH)
+    success = []
+    for stride in (1, 2):
+        ctrl = TEST_CONTROLLER._replace(wait=1.0, wait_stride=stride)
+        attempt = skewer.make_attempt(
+            fork_scene, sim_params._replace(controller=ctrl), food_names=table.names
+        )
+        out = jax.device_get(jax.jit(jax.vmap(attempt))(keys, inst, actions))
+        assert np.all(out.valid)
+        success.append(out.success)
+    assert 0 < success[0].sum() < BATCH  # both outcomes occur
+    np.testing.assert_array_equal(success[0], success[1])
