@@ -11,24 +11,18 @@ import pytest
 from mjx_bite import outcomes, sim
 from tests.modules import REPO, load_module
 
-# Known: under the until-touch controller halving dt moves TV success by 0.053
-# (seed 7, one instance per cell), just past the bound; strict, so a controller
-# change that brings it within the bound shows here.
-UNTIL_TOUCH_DT = pytest.mark.xfail(
-    strict=True, reason="until_touch: TV success moves 0.053 > 0.05 when dt halves"
-)
-
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "controller", ["position", pytest.param("until_touch", marks=UNTIL_TOUCH_DT)]
-)
+@pytest.mark.parametrize("controller", ["position", "until_touch"])
 def test_halving_dt_changes_pooled_success_little(library, sim_params, controller):
     """Same instances and noise keys at dt = 2 ms and 1 ms (common random numbers).
 
     Beyond the pooled rate, each pitch's rate and the share of attempts whose
     outcome flips are checked: at dt = 4.5 ms the pooled rate moved by 0.006 but
-    11% of attempts flipped, nearly all TV and TA (1 ms: 1.5%).
+    11% of attempts flipped, nearly all TV and TA (1 ms: 1.5%). Under
+    until_touch with a full-rate wait (wait_stride 1) TV moved by 0.053; with
+    the default stride 2 the wait runs 4 ms steps at dt = 2 ms and 2 ms at 1 ms,
+    and every bound holds.
     """
     sim_params = sim_params._replace(
         controller=sim.controller.make_controller(controller)
