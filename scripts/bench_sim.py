@@ -69,6 +69,16 @@ def sim_params(controller: str, episode_time: float | None = None):
     )
 
 
+def shape_foods(shape: int = -1) -> tuple:
+    """(food table, scene shape classes): every food, or one class's (shape >= 0)."""
+    library = sim.make_library(foods_config.FOODS)
+    if shape >= 0:
+        library = {
+            k: v for k, v in library.items() if sim.foods.SHAPES.index(v.shape) == shape
+        }
+    return sim.food_table(library), (0, 1, 2) if shape < 0 else (shape,)
+
+
 def bench_one(
     mode: str,
     batch: int,
@@ -81,13 +91,7 @@ def bench_one(
     backend: str = "jax",
 ) -> dict:
     """Times one (mode, batch) configuration (shape >= 0: single-class scene)."""
-    library = sim.make_library(foods_config.FOODS)
-    if shape >= 0:
-        library = {
-            k: v for k, v in library.items() if sim.foods.SHAPES.index(v.shape) == shape
-        }
-    table = sim.food_table(library)
-    shapes = (0, 1, 2) if shape < 0 else (shape,)
+    table, shapes = shape_foods(shape)
     spec = sim.SceneSpec(
         mode=mode, iterations=iterations, shapes=shapes, backend=backend
     )
@@ -205,18 +209,12 @@ def wait_study(wait: float, batch: int, seed: int, shape: int = -1) -> list[str]
     success then; reports the share of attempts whose outcome differs from
     the one at the end of the full wait, per wait length.
     """
-    library = sim.make_library(foods_config.FOODS)
-    if shape >= 0:
-        library = {
-            k: v for k, v in library.items() if sim.foods.SHAPES.index(v.shape) == shape
-        }
-    table = sim.food_table(library)
+    table, shapes = shape_foods(shape)
+    scn = sim.make_scene(sim.SceneSpec(shapes=shapes))
     ctrl = sim.controller.make_controller("until_touch", {"wait": float(wait)})
     params = skewer.SimParams(
         backgrounds=scene_lib.background_arrays(), controller=ctrl
     )
-    shapes = (0, 1, 2) if shape < 0 else (shape,)
-    scn = sim.make_scene(sim.SceneSpec(shapes=shapes))
     run = jax.jit(
         jax.vmap(skewer.make_attempt(scn, params, True, food_names=table.names))
     )
@@ -257,13 +255,8 @@ def stride_study(
     reports, per stride, the steps an attempt takes, the time of a warm call,
     and the share of outcomes that differ from stride 1's.
     """
-    library = sim.make_library(foods_config.FOODS)
-    if shape >= 0:
-        library = {
-            k: v for k, v in library.items() if sim.foods.SHAPES.index(v.shape) == shape
-        }
-    table = sim.food_table(library)
-    scn = sim.make_scene(sim.SceneSpec(shapes=(0, 1, 2) if shape < 0 else (shape,)))
+    table, shapes = shape_foods(shape)
+    scn = sim.make_scene(sim.SceneSpec(shapes=shapes))
     inst, act, keys = random_batch(table, batch, seed + 700)
     rows, base = [], None
     for stride in [1, *[k for k in strides if k != 1]]:
