@@ -85,8 +85,8 @@ class Controller(NamedTuple):
     # 3.35 s (docs/until_touch.md), so 3.4 s keeps the outcomes of 4 s
     wait: float = 3.4
     # the wait's physics steps are this many timesteps long (the fork holds
-    # still there): at 2 the outcomes of 384 random attempts were those of the
-    # full-rate wait, at 4 a fifth differed (docs/until_touch.md)
+    # still there): at 2, 10 of 640 random attempts had another outcome than
+    # with full-rate steps, at 3 about 5%, at 4 20-30% (docs/until_touch.md)
     wait_stride: int = 2
 
 
