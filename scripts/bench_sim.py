@@ -112,9 +112,7 @@ def bench_one(
         times.append(time.perf_counter() - t0)
         nan += int((~np.asarray(out.valid)).sum())
     run_s = float(np.median(times))
-    steps = skewer.NUM_HAPTIC * skewer.steps_per_sample(
-        spec.dt, skewer.episode_length(params)
-    )
+    steps = skewer.steps_per_attempt(spec.dt, params)
     return dict(
         controller=controller,
         steps=steps,
@@ -262,7 +260,6 @@ def stride_study(
     for stride in [1, *[k for k in strides if k != 1]]:
         ctrl = sim.controller.make_controller("until_touch", {"wait_stride": stride})
         params = sim_params("until_touch")._replace(controller=ctrl)
-        inner = skewer.steps_per_sample(scn.spec.dt, skewer.episode_length(params))
         run = jax.jit(
             jax.vmap(skewer.make_attempt(scn, params, food_names=table.names))
         )
@@ -271,10 +268,7 @@ def stride_study(
         t0 = time.perf_counter()
         out = jax.device_get(compiled(keys, inst, act))
         wall = time.perf_counter() - t0
-        sched = sim.controller.sample_schedule(
-            ctrl, scn.spec.dt, inner, skewer.NUM_HAPTIC
-        )
-        steps = skewer.NUM_HAPTIC * inner if sched is None else int(sched[1].sum())
+        steps = skewer.steps_per_attempt(scn.spec.dt, params)
         base = out.success if base is None else base
         differ = out.success != base
         rows.append(
@@ -364,6 +358,12 @@ def main() -> None:
         sim_backend.check_backend(args.backend)
     except ValueError as err:
         ap.error(str(err))
+    try:  # before any compile: a bad stride would fail after stride 1's run
+        strides = [int(k) for k in filter(None, args.stride_study.split(","))]
+        for k in strides:
+            sim.controller.make_controller("until_touch", {"wait_stride": k})
+    except ValueError as err:
+        ap.error(f"--stride-study {args.stride_study!r}: {err}")
     batches = [int(b) for b in args.batch.split(",")]
     cap = outcomes.device_chunk_size(max(batches), BatchMesh(jax.devices()[:1]))
     if max(batches) > cap:  # before any compile: it would hang, not fail
@@ -419,7 +419,6 @@ def main() -> None:
         atomic_write_text(args.out, "\n".join(lines) + "\n")
     if args.stride_study:
         sh = args.shapes.split(",")[0]
-        strides = [int(k) for k in args.stride_study.split(",")]
         lines += stride_study(
             strides, batches[0], args.seed, -1 if sh == "mixed" else int(sh)
         )

@@ -112,6 +112,15 @@ def steps_per_sample(dt: float, episode_time: float = EPISODE_TIME) -> int:
     return max(1, int(round(episode_time / (NUM_HAPTIC * dt))))
 
 
+def steps_per_attempt(dt: float, params: SimParams) -> int:
+    """Physics steps of one attempt (the judging wait's coarser ones counted)."""
+    inner = steps_per_sample(dt, episode_length(params))
+    ctrl, schedule = params.controller, None
+    if ctrl is not None:
+        schedule = controller_lib.sample_schedule(ctrl, dt, inner, NUM_HAPTIC)
+    return NUM_HAPTIC * inner if schedule is None else int(schedule[1].sum())
+
+
 def _embedded(scn: scene_lib.Scene, inst: Instances, d) -> tuple[jax.Array, jax.Array]:
     """Embedded tine lengths [4] and tip-inside flags [4] in the current data."""
     return tines.embedded_lengths(

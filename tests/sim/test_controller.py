@@ -160,6 +160,11 @@ def test_the_judging_wait_takes_coarser_steps_over_the_same_time():
     assert steps.sum() < 0.7 * 64 * inner  # the wait is most of the episode
     one = ctrl._replace(wait_stride=1)
     assert controller_lib.sample_schedule(one, dt, inner, 64) is None
+    # what a benchmark counts as the steps of an attempt, under each controller
+    params = skewer.SimParams(backgrounds={})
+    assert skewer.steps_per_attempt(dt, params) == 64 * skewer.steps_per_sample(dt)
+    assert skewer.steps_per_attempt(dt, params._replace(controller=one)) == 64 * inner
+    assert skewer.steps_per_attempt(dt, params._replace(controller=ctrl)) == steps.sum()
 
 
 @pytest.mark.slow
