@@ -147,7 +147,7 @@ class ProtocolSpec(NamedTuple):
     num_seeds: int
     seed: int
     backgrounds: tuple[str, ...]
-    prior_form: str  # "weighted" | "published" | "none" (no warm start)
+    prior_form: str  # "weighted" | "marginal" | "published" | "none" (no warm start)
     prior_strength: float  # attempts per arm the prior weighs as (inf: as logged)
     prior_rows: int
     sampling: str  # "pass" (fresh items) or "replacement"
@@ -247,8 +247,9 @@ def _frontier(config: Any, reg: float):
 def prior_settings(prior: Any, where: str) -> tuple[str, float]:
     """(form, strength) of a config's warm start (its one flag: form "none" is off).
 
-    form: "weighted" (logged rows weighted 1/p, as the updates), "published" (the
-    original code's warm start) or "none"; strength: the prior's weight in
+    form: "weighted" (logged rows weighted 1/p, as the updates), "marginal" (the
+    same rows on the bias feature alone: each action's failure rate), "published"
+    (the original code's warm start) or "none"; strength: the prior's weight in
     attempts per arm (inf: as built). Raises ValueError naming a bad value.
     """
     form = str(prior.form)
@@ -308,7 +309,7 @@ class SweepSpec(NamedTuple):
     num_arms: int
     hyper: Any  # bandits.Hyper of the values an axis does not set
     options: dict  # static learner options (factory keywords)
-    prior_form: str  # the environment's warm start: "weighted" | "published" | "none"
+    prior_form: str  # the environment's warm start (bandits.PRIOR_FORMS)
     env_name: str
     env: Any  # the environment's spec (envs.REGISTRY[env_name].spec)
     chunk_size: int | None

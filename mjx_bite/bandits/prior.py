@@ -1,9 +1,15 @@
 """Warm-start statistics from logged data of previously seen foods, and their strength.
 
-Two forms build the statistics of `Prior` (DESIGN.md, Contracts):
+Three forms build the statistics of `Prior` (DESIGN.md, Contracts):
 
 - "weighted": every logged row enters its action's statistics with weight 1/p,
   as the learners' own updates do: xx_a = sum x x^T / p, xc_a = sum c x / p.
+- "marginal": the same rows, each seen through the bias feature alone (its
+  context zeroed): xx_a = (sum 1/p) e0 e0^T, xc_a = (sum c / p) e0. The prior
+  says only how often each action fails on the seen foods, which transfers to
+  an unseen food whatever its features; it says nothing about which contexts
+  favour which action, which is what the seen foods' fit gets wrong on foods
+  it has never seen.
 - "published": the published system's warm start (Gordon et al., the code of
   personalrobotics/conban_spanet, branch iros), inconsistency included. Its
   estimate theta0 is the unregularised least-squares fit of the rows' doubly
@@ -19,7 +25,8 @@ Two forms build the statistics of `Prior` (DESIGN.md, Contracts):
 
 `Hyper.strength` = n rescales a prior so that each arm's statistics weigh as n
 attempts: xx_a and xc_a are multiplied by n / weight_a (weight_a: the arm's rows
-for "published", the sum of their 1/p for "weighted"); theta0 is not scaled.
+for "published", the sum of their 1/p for "weighted" and "marginal"); theta0
+is not scaled.
 n = inf keeps the statistics bitwise (`scaled_prior`).
 """
 
@@ -33,7 +40,7 @@ import numpy as np
 
 from mjx_bite.bandits.base import Prior
 
-FORMS = ("weighted", "published", "none")
+FORMS = ("weighted", "marginal", "published", "none")
 
 
 def prior_from_data(
@@ -61,12 +68,13 @@ def prior_from_data(
         "published" does not weight by them (its l_DR already holds 1/p).
       num_arms: K.
       bias: prepend the constant-1 feature, as the learners do.
-      form: "weighted", "published" or "none".
+      form: "weighted", "marginal", "published" or "none".
       loss_vectors: [n, K] doubly robust loss vectors of the rows (e.g.
         `imputation.impute_dr`); required by "published", refused otherwise.
 
     Returns:
-      "weighted": Prior(xx [K, d', d'], xc [K, d'], theta0=None, weight [K]).
+      "weighted", "marginal": Prior(xx [K, d', d'], xc [K, d'], theta0=None,
+        weight [K] the sum of the arm's 1/p); "marginal" is zero off the bias.
       "published": Prior(xx, xc, theta0 [K, d'], weight [K] rows per arm), with
         theta0 the minimum-norm least-squares solution (float64 SVD,
         `np.linalg.lstsq`), so it is defined when d' > n (underdetermined).
@@ -93,10 +101,14 @@ def prior_from_data(
         )
     if form == "none":
         return None
+    if form == "marginal":
+        if not bias:
+            raise ValueError("form 'marginal' needs the bias feature (bias=True)")
+        x = np.zeros_like(x)  # every row seen through the bias feature alone
     if bias:
         x = np.concatenate([np.ones((n, 1)), x], axis=1)
     onehot = np.eye(num_arms)[a]  # [n, K]
-    if form == "weighted":
+    if form in ("weighted", "marginal"):
         w = onehot / p[:, None]  # [n, K] weight of each row in each arm
         xx, xc = _weighted_sums(x, a, 1.0 / p, c, num_arms)
         return Prior(

@@ -214,8 +214,9 @@ def warm_start_prior(
     Each seen instance gets `rows_per_instance` attempts with a uniform action and
     the simulated outcome of a uniformly drawn valid noise seed (p = 1/K). The
     same logged rows make every form (bandits.prior_from_data): "weighted" sums
-    them weighted 1/p; "published" is the original code's warm start from their
-    doubly robust loss vectors (per-food direct method from these rows, as the
+    them weighted 1/p; "marginal" sums the same on the bias feature alone;
+    "published" is the original code's warm start from their doubly robust loss
+    vectors (per-food direct method from these rows, as the
     published simulator imputed them); "none" is no prior.
 
     Args:

@@ -123,6 +123,35 @@ def test_published_form_known_answer(num):
     assert prior.xx.dtype == prior.theta0.dtype == prior.weight.dtype == jnp.float32
 
 
+def test_marginal_form_is_each_arms_weighted_failure_rate():
+    """ "marginal" holds only the bias feature's entries: xx_a[0, 0] = sum 1/p and
+    xc_a[0] = sum c / p over arm a's rows, every other entry zero; the same
+    weight as "weighted"; a learner on it scores every context with its arm's
+    weighted failure rate (ridge-shrunk)."""
+    xs, actions, losses, probs = _logged()[0]
+    prior = bandits.prior_from_data(
+        xs, actions, losses, probs, num_arms=K, form="marginal"
+    )
+    w = np.eye(K)[actions] / probs.astype(np.float64)[:, None]  # [n, K]
+    xx = np.zeros((K, D + 1, D + 1))
+    xx[:, 0, 0] = w.sum(0)
+    xc = np.zeros((K, D + 1))
+    xc[:, 0] = w.T @ losses
+    np.testing.assert_allclose(prior.xx, xx, rtol=1e-6)
+    np.testing.assert_allclose(prior.xc, xc, rtol=1e-6)
+    np.testing.assert_allclose(prior.weight, _weighted().weight, rtol=1e-6)
+    assert prior.theta0 is None
+    reg, x = 1e-3, np.concatenate([[1.0], xs[0]])
+    state = bandits.make("linucb", K, D).init(_hyper(reg=reg), prior)
+    mean = np.einsum("kij,kj,i->k", np.asarray(state.a_inv, np.float64), state.b, x)
+    np.testing.assert_allclose(mean, xc[:, 0] / (xx[:, 0, 0] + reg), rtol=1e-4)
+
+
+def test_marginal_form_needs_the_bias_feature():
+    with pytest.raises(ValueError, match="'marginal' needs the bias feature"):
+        bandits.prior_from_data(*_logged()[0], num_arms=K, form="marginal", bias=False)
+
+
 def test_none_form_is_no_prior():
     assert bandits.prior_from_data(*_logged()[0], num_arms=K, form="none") is None
 
@@ -238,7 +267,7 @@ def test_infinite_strength_is_todays_prior_bitwise(name, key):
 
 
 @pytest.mark.parametrize("name", NAMES)
-@pytest.mark.parametrize("form", ["weighted", "published"])
+@pytest.mark.parametrize("form", ["weighted", "marginal", "published"])
 def test_finite_strength_scales_each_arm_to_n_attempts(name, form):
     """strength = n multiplies arm a's xx and xc by n / weight_a (weight: rows for
     "published", sum of 1/p for "weighted"); theta0 is not scaled; an arm with no
