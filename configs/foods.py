@@ -11,10 +11,20 @@ grip). Per instance, half-sizes vary uniformly by +-size_spread and the
 strengths log-normally with sigma strength_spread (0.4 unless an entry says
 otherwise).
 
-Calibration status and fit history: docs/calibration.md.
+Calibration status and fit history: docs/calibration.md. The entries below are
+fitted under the position-controlled insertion; `get_config("until_touch")` is
+the library refitted under the robot's until-touch controller: the same entries
+with the fitted fields of configs/fits/until_touch.json (scripts/calibrate.py's
+output) in place.
 """
 
+import json
+import pathlib
+
 from ml_collections import config_dict
+
+# library variant -> the calibration fit laid over FOODS (None: FOODS as written)
+FITS = {None: None, "until_touch": "fits/until_touch.json"}
 
 FOODS = {
     "apple": dict(
@@ -231,6 +241,13 @@ FOODS = {
 }
 
 
-def get_config() -> config_dict.ConfigDict:
-    """The library as a ConfigDict: one sub-dict per food."""
-    return config_dict.ConfigDict({name: dict(entry) for name, entry in FOODS.items()})
+def get_config(variant: str | None = None) -> config_dict.ConfigDict:
+    """The library as a ConfigDict: one sub-dict per food (module docstring)."""
+    if variant not in FITS:
+        raise ValueError(f"unknown library {variant!r}; expected one of {list(FITS)}")
+    entries = {name: dict(entry) for name, entry in FOODS.items()}
+    if FITS[variant] is not None:
+        fit = json.loads((pathlib.Path(__file__).parent / FITS[variant]).read_text())
+        for food, values in fit["foods"].items():
+            entries[food].update({k: float(values[k]) for k in fit["params"]})
+    return config_dict.ConfigDict(entries)

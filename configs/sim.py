@@ -5,6 +5,9 @@ CPU default: 8 instances x 1 noise seed per food and background (all 19 foods x
 on 2 cores with split_shapes; fewer instances leave the featurizer too little to
 learn from: at 2 per cell its food probe falls to 0.2-0.5). Fidelity scale (GPU):
 --config.num_instances=64 --config.num_seeds=4 --config.chunk_size=8192.
+
+Variant `configs/sim.py:until_touch`: the robot's until-touch controller with the
+library refitted under it (configs/foods.py, get_config("until_touch")).
 """
 
 import importlib.util
@@ -39,8 +42,13 @@ def _until_touch() -> config_dict.ConfigDict:
     return config_dict.ConfigDict(fields)
 
 
-def get_config() -> config_dict.ConfigDict:
-    """Default simulation settings."""
+VARIANTS = (None, "until_touch")
+
+
+def get_config(variant: str | None = None) -> config_dict.ConfigDict:
+    """Default simulation settings; variant "until_touch" (module docstring)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; expected one of {VARIANTS}")
     cfg = config_dict.ConfigDict()
     cfg.mode = "fork"  # "fork" (welded fork, fast) or "arm" (revolute arm + IK)
     # MJX implementation that steps the physics: "jax" (default; any device,
@@ -60,7 +68,7 @@ def get_config() -> config_dict.ConfigDict:
     # path until the wrist force or torque norm trips, with the fields of
     # until_touch) or "iros2020" (until_touch with the IROS 2020 per-food
     # forces, 7-22 N, and 2 Nm)
-    cfg.controller = "position"
+    cfg.controller = "position" if variant is None else "until_touch"
     cfg.until_touch = _until_touch()
     cfg.num_instances = 8  # per food and background
     cfg.num_seeds = 1  # execution-noise seeds per instance and action
@@ -74,7 +82,7 @@ def get_config() -> config_dict.ConfigDict:
     cfg.split_shapes = True
     cfg.foods = tuple(_foods().FOODS)  # which foods to simulate
     cfg.backgrounds = ("isolated", "wall", "lettuce")
-    cfg.library = _foods().get_config()  # physical parameters per food
+    cfg.library = _foods().get_config(variant)  # physical parameters per food
     # contact physics of each background (mjx_bite/sim/scene.py, Background):
     # contact solref (time constant s, damping ratio) and solimp, a factor on
     # the item's plate friction, a rim beside the item, and how far (m) the

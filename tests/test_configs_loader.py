@@ -28,3 +28,25 @@ def test_featurizer_training_defaults_have_one_source():
     assert TrainConfig().dropout == 0.5
     cfg = load_with_overrides("configs/featurizer.py", ["--config.train.dropout=0.2"])
     assert specs.featurizer_spec(cfg).train == TrainConfig(dropout=0.2)
+
+
+def test_until_touch_variant_is_the_controller_with_its_refitted_library():
+    """configs/sim.py:until_touch drives the fork until touch and lays the fit's
+    fields over the library; every other field of every entry stays as written."""
+    import json
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    fit = json.loads((root / "configs/fits/until_touch.json").read_text())
+    base = load_with_overrides("configs/sim.py")
+    cfg = load_with_overrides("configs/sim.py:until_touch")
+    assert base.controller == "position" and cfg.controller == "until_touch"
+    assert set(fit["foods"]) <= set(cfg.library) and fit["params"]
+    for food in cfg.library:
+        for field, value in cfg.library[food].items():
+            if food in fit["foods"] and field in fit["params"]:
+                assert value == fit["foods"][food][field]
+            else:
+                assert value == base.library[food][field], (food, field)
+    with pytest.raises(Exception, match="unknown variant .robot."):
+        load_with_overrides("configs/sim.py:robot")
