@@ -4,7 +4,8 @@ The nested `sim` (configs/sim.py) fixes the outcome table and `featurizer`
 (configs/featurizer.py, its own nested sim removed: the protocol's `sim` is the
 one used) the contexts, so `--config.sim.num_instances=...` and
 `--config.featurizer.train.epochs=...` reach both stages. CPU default d = 128;
-full scale (GPU): --config.dim=2048.
+full scale (GPU): --config.dim=2048. `configs/protocol.py:until_touch` runs it on
+the until_touch simulation (configs/sim.py:until_touch).
 """
 
 import pathlib
@@ -16,11 +17,15 @@ from mjx_bite.configs_loader import load_sibling
 _HERE = pathlib.Path(__file__).resolve().parent
 
 
-def get_config() -> config_dict.ConfigDict:
-    """Default protocol settings (the published robot experiment)."""
+def get_config(variant: str | None = None) -> config_dict.ConfigDict:
+    """Default protocol settings (the published robot experiment).
+
+    variant: the simulation's (configs/sim.py), e.g. "until_touch" for the robot's
+    controller with the library refitted under it.
+    """
     cfg = config_dict.ConfigDict()
     if (_HERE / "sim.py").exists():
-        cfg.sim = load_sibling(__file__, "sim.py")
+        cfg.sim = load_sibling(__file__, "sim.py", variant)
     if (_HERE / "featurizer.py").exists():
         featurizer = load_sibling(__file__, "featurizer.py")
         if "sim" in featurizer:
@@ -45,12 +50,11 @@ def get_config() -> config_dict.ConfigDict:
     cfg.dim = 128  # context width d (2048 at full scale); must be a featurizer dim
     cfg.num_seeds = 1000
     cfg.seed = 0
-    # learners start from uniformly logged attempts on seen foods (docs/protocol.md)
-    # Warm start from uniformly logged attempts on seen foods (its one flag):
-    # form "weighted" | "published" | "none"; strength = attempts per arm it weighs
-    # as (inf: as logged, ~200-290 per arm here). 40 is a setting on the frontier
-    # that meets the robot's figures (docs/protocol.md); --config.prior.form=published
-    # is the original code's warm start.
+    # Warm start from uniformly logged attempts on seen foods (its one flag, see
+    # docs/protocol.md): form "weighted" | "marginal" | "published" | "none";
+    # strength = attempts per arm it weighs as (inf: as logged, ~200-290 per arm
+    # here). Weighted at 40 is a setting on the frontier that meets the robot's
+    # figures; --config.prior.form=published is the original code's warm start.
     cfg.prior = config_dict.ConfigDict(dict(form="weighted", strength=40.0))
     cfg.prior_rows_per_instance = 1
     # "pass": every attempt is a new item (each instance once per pass, a new view
@@ -61,7 +65,7 @@ def get_config() -> config_dict.ConfigDict:
     # learner below on the same seeds; forms=() skips it.
     cfg.frontier = config_dict.ConfigDict(
         dict(
-            forms=("published", "weighted", "none"),
+            forms=("published", "weighted", "marginal", "none"),
             strengths=(1.0, 3.0, 10.0, 30.0, 40.0, 100.0, float("inf")),
             learners=tuple(
                 config_dict.ConfigDict(dict(algorithm=a, alpha=al, epsilon=e, gamma=g))

@@ -1,9 +1,13 @@
 """The published grids on the simulator: unseen bananas, apple and grape.
 
 Learners see contexts of the unseen foods only (the featurizer was trained
-without them), warm-started from uniformly logged attempts on the seen foods.
+without them), warm-started from uniformly logged attempts on the seen foods
+(each action's failure rate there: prior form "marginal").
 CPU-sized by default; the published scale by override, e.g.
---config.num_seeds=256 --config.axes.dim='(32, 128, 512, 2048)'.
+--config.num_seeds=256 --config.axes.dim='(32, 128, 512, 2048)'. A variant names
+a subset of the unseen foods to show (one pass over its instances), e.g.
+`sweeps/paper_grid.py:grape` or `sweeps/paper_grid.py:banana,banana_ripe`: where
+a warm start helps and where it costs (docs/protocol.md).
 """
 
 from ml_collections import config_dict
@@ -15,16 +19,27 @@ PUBLISHED_AXES = load_sibling_module(__file__, "../configs/bandit.py").PUBLISHED
 UNSEEN = ("banana", "banana_unripe", "banana_ripe", "apple", "grape")
 
 
-def get_config() -> config_dict.ConfigDict:
+def get_config(variant: str | None = None) -> config_dict.ConfigDict:
+    """The grid over every unseen food, or (variant "f1,f2,...") over some."""
+    shown = UNSEEN if variant is None else tuple(variant.split(","))
+    unknown = [f for f in shown if f not in UNSEEN]
+    if unknown or not shown:
+        raise ValueError(
+            f"paper grid variant {variant!r}: foods must be among {UNSEEN}"
+        )
     cfg = load_sibling(__file__, "../configs/sweep.py")  # seeds, chunks, plots
     cfg.base = load_sibling(__file__, "../configs/bandit.py")
-    # one pass over the unseen instances at the CPU default (5 foods x 3 backgrounds
+    # one pass over the shown instances at the CPU default (foods x 3 backgrounds
     # x 8 instances; the published study made one pass over 1681 logged rows)
-    cfg.base.horizon = 120
-    # the protocol's default warm start (configs/protocol.py): weighted, as 40
-    # attempts per arm; --config.base.prior.form=none starts cold
-    cfg.base.prior.form = "weighted"
-    cfg.base.prior.strength = 40.0
+    cfg.base.horizon = 24 * len(shown)
+    # Warm start: each action's failure rate on the seen foods, as 1 attempt per
+    # arm. A prior that knows the seen foods (weighted, published) costs regret
+    # here at every strength tried: it is right on apple and grape but wrong on
+    # the three bananas, as the seen foods were on the robot (docs/protocol.md).
+    # --config.base.prior.form=none starts cold; the robot protocol's default is
+    # --config.base.prior.form=weighted --config.base.prior.strength=40.
+    cfg.base.prior.form = "marginal"
+    cfg.base.prior.strength = 1.0
     featurizer = load_sibling(__file__, "../configs/featurizer.py")
     sim = featurizer.sim
     del featurizer["sim"]
@@ -38,6 +53,8 @@ def get_config() -> config_dict.ConfigDict:
             seed=0,
         )
     )
+    if variant is not None:  # one phase of the subset (default: every unseen food)
+        cfg.base.env.phases = ((shown, 24 * len(shown)),)
     cfg.algorithms = ("linucb", "egreedy")
     cfg.axes = config_dict.ConfigDict(dict(**PUBLISHED_AXES, dim=(32, 128)))
     return cfg

@@ -48,5 +48,19 @@ def test_until_touch_variant_is_the_controller_with_its_refitted_library():
                 assert value == fit["foods"][food][field]
             else:
                 assert value == base.library[food][field], (food, field)
+    # the protocol on the same simulation
+    protocol = load_with_overrides("configs/protocol.py:until_touch")
+    assert protocol.sim.to_dict() == cfg.to_dict()
     with pytest.raises(Exception, match="unknown variant .robot."):
         load_with_overrides("configs/sim.py:robot")
+
+
+def test_paper_grid_variant_shows_one_pass_over_a_subset():
+    full = load_with_overrides("sweeps/paper_grid.py")
+    assert full.base.horizon == 24 * 5 and "phases" not in full.base.env
+    assert (full.base.prior.form, full.base.prior.strength) == ("marginal", 1.0)
+    cfg = load_with_overrides("sweeps/paper_grid.py:banana,banana_ripe")
+    assert cfg.base.horizon == 48
+    assert tuple(cfg.base.env.phases) == ((("banana", "banana_ripe"), 48),)
+    with pytest.raises(Exception, match="foods must be among"):
+        load_with_overrides("sweeps/paper_grid.py:carrot")

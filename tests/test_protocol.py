@@ -231,8 +231,8 @@ def test_command_writes_summary_and_plot(tmp_path):
     with np.load(tmp_path / "protocol_actions.npz") as f:
         assert f["actions"].shape == (3, 3, 64)
     front = pd.read_csv(tmp_path / "protocol_frontier.csv")
-    assert list(front.form.unique()) == ["published", "weighted", "none"]
-    assert len(front) == 6 * 2 * 2 + 6  # learners x strengths per form; none: one
+    assert list(front.form.unique()) == ["published", "weighted", "marginal", "none"]
+    assert len(front) == 6 * 2 * 3 + 6  # learners x strengths per form; none: one
     assert_figure(tmp_path / "protocol_frontier.png", 840, 600)
 
 
