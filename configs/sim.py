@@ -42,7 +42,8 @@ def _until_touch() -> config_dict.ConfigDict:
     return config_dict.ConfigDict(fields)
 
 
-VARIANTS = (None, "until_touch")
+# a variant is a library refit and the controller it was fitted under
+VARIANTS = tuple(_foods().FITS)
 
 
 def get_config(variant: str | None = None) -> config_dict.ConfigDict:
