@@ -31,7 +31,8 @@ def get_config(variant: str | None = None) -> config_dict.ConfigDict:
     cfg.base = load_sibling(__file__, "../configs/bandit.py")
     # one pass over the shown instances at the CPU default (foods x 3 backgrounds
     # x 8 instances; the published study made one pass over 1681 logged rows)
-    cfg.base.horizon = 24 * len(shown)
+    one_pass = 24 * len(shown)
+    cfg.base.horizon = one_pass
     # Warm start: each action's failure rate on the seen foods, as 1 attempt per
     # arm. A prior that knows the seen foods (weighted, published) costs regret
     # here at every strength tried: it is right on apple and grape but wrong on
@@ -54,7 +55,7 @@ def get_config(variant: str | None = None) -> config_dict.ConfigDict:
         )
     )
     if variant is not None:  # one phase of the subset (default: every unseen food)
-        cfg.base.env.phases = ((shown, 24 * len(shown)),)
+        cfg.base.env.phases = ((shown, one_pass),)
     cfg.algorithms = ("linucb", "egreedy")
     cfg.axes = config_dict.ConfigDict(dict(**PUBLISHED_AXES, dim=(32, 128)))
     return cfg

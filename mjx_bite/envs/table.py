@@ -216,8 +216,8 @@ def warm_start_prior(
     same logged rows make every form (bandits.prior_from_data): "weighted" sums
     them weighted 1/p; "marginal" sums the same on the bias feature alone;
     "published" is the original code's warm start from their doubly robust loss
-    vectors (per-food direct method from these rows, as the
-    published simulator imputed them); "none" is no prior.
+    vectors (per-food direct method from these rows, as the published simulator
+    imputed them); "none" is no prior.
 
     Args:
       key: typed PRNG key.
