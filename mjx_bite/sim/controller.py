@@ -193,7 +193,12 @@ def sample_schedule(
     Returns:
       (timestep [num_samples] float32 s, steps [num_samples] int32), or None
       when wait_stride is 1 (every sample `inner` steps of `dt`).
+
+    Raises:
+      ValueError naming a bad field (check_controller), e.g. a Controller built
+      by _replace with wait_stride 0.
     """
+    check_controller(ctrl)
     if ctrl.wait_stride == 1:
         return None
     fine = min(num_samples, math.ceil(active_time(ctrl) / (inner * dt) - 1e-9))

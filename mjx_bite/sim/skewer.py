@@ -182,8 +182,8 @@ def make_attempt(
     lift_ok = success_lift(params)
     schedule = None  # every sample `inner` steps of dt (else the wait's coarser)
     if ctrl is not None:
-        schedule = controller_lib.sample_schedule(ctrl, dt, inner, NUM_HAPTIC)
         controller_lib.check_controller(ctrl)
+        schedule = controller_lib.sample_schedule(ctrl, dt, inner, NUM_HAPTIC)
         if ctrl.food_force and food_names is None:
             raise ValueError("per-food force thresholds need make_attempt(food_names)")
         limits = (

@@ -111,6 +111,10 @@ def test_controller_fields_are_validated_with_their_names():
     for stride in (0, 1.5):
         with pytest.raises(ValueError, match="wait_stride"):
             controller_lib.make_controller("until_touch", {"wait_stride": stride})
+        # a Controller built by _replace is named too, not a ZeroDivisionError
+        bad = controller_lib.make_controller("until_touch")._replace(wait_stride=stride)
+        with pytest.raises(ValueError, match="wait_stride"):
+            controller_lib.sample_schedule(bad, 0.002, 16, 64)
     with pytest.raises(ValueError, match="unknown fields"):
         controller_lib.make_controller("until_touch", {"forse": 3.0})
     with pytest.raises(ValueError, match="expected one of"):
